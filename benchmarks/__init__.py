@@ -1,0 +1,1 @@
+"""Benchmarks: tick timing, the scenarios x solvers tracking suite, estimator accuracy."""

@@ -1,0 +1,1 @@
+"""IMU estimators: calibration, orientation filters, translation Kalman filter, teleop mapping, readers."""

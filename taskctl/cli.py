@@ -1,0 +1,61 @@
+"""The ``taskctl`` command line. Each subcommand lives in the module that owns it and exposes
+``add_arguments(parser)`` and ``run(args) -> int``; this file only wires them up (imports are lazy so that
+``taskctl --help`` stays fast)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# name -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "model": ("robots.baxter.summary", "print the Baxter model summary and render a PNG of it"),
+    "demo": ("taskctl.teleop.demo", "replay the half-circle on the MuJoCo Baxter and write log, plots, summary"),
+    "track": ("taskctl.teleop.track", "track a reference CSV headless and write a log and a JSON summary"),
+    "teleop": ("taskctl.teleop.prompt", "run the interactive teleoperation session"),
+    "log": ("taskctl.teleop.logplot", "work with joint logs (log plot LOG.csv)"),
+    "solvers": ("taskctl.solvers.listing", "list the solvers of the registry"),
+    "estimate": ("estimators.cli", "run an orientation/translation estimator over an IMU recording"),
+}
+BENCH: dict[str, tuple[str, str]] = {
+    "tick": ("benchmarks.tick", "time one control tick of the standard stack for every backend, and mink"),
+    "track": ("benchmarks.track", "scenarios x solvers tracking benchmark on the MuJoCo Baxter"),
+    "estimate": ("benchmarks.estimate", "orientation and translation accuracy on BROAD trials"),
+}
+
+
+def build_parser(argv: list[str]) -> argparse.ArgumentParser:
+    """The argument parser; only the selected subcommand's module is imported."""
+    parser = argparse.ArgumentParser(prog="taskctl", description="QP task-priority control of robot arms.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    chosen = [a for a in argv if not a.startswith("-")]
+    for name, (module, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.set_defaults(_module=module)
+        if chosen[:1] == [name]:
+            importlib.import_module(module).add_arguments(p)
+    bench = sub.add_parser("bench", help="benchmarks (tick, track, estimate)", description="benchmarks")
+    bench_sub = bench.add_subparsers(dest="bench", metavar="BENCH")
+    for name, (module, help_text) in BENCH.items():
+        p = bench_sub.add_parser(name, help=help_text, description=help_text)
+        p.set_defaults(_module=module)
+        if chosen[:2] == ["bench", name]:
+            importlib.import_module(module).add_arguments(p)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``taskctl`` console script; returns the exit code."""
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser(argv)
+    args = parser.parse_args(argv)
+    module = getattr(args, "_module", None)
+    if module is None:
+        parser.print_help()
+        return 2
+    return int(importlib.import_module(module).run(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

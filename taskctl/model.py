@@ -1,0 +1,137 @@
+"""Kinematic robot model: a thin, cached wrapper over a Pinocchio model.
+
+Frames and conventions:
+- Poses are ``pinocchio.SE3`` of a frame in the model's base (world) frame.
+- Jacobians are 6×n, rows ``[linear; angular]``, ``LOCAL_WORLD_ALIGNED`` (expressed in the base frame, at the
+  frame's origin), columns in ``joint_names`` order.
+- Joint positions in rad, velocities in rad/s.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class RobotModel:
+    """Forward kinematics and Jacobians of a fixed-base, revolute-joint arm, cached per configuration.
+
+    Args:
+        model: Pinocchio model whose configuration vector is exactly ``joint_names`` (nq == nv == n).
+        q_min, q_max: joint position limits [rad], in joint order.
+        v_max: joint speed limits [rad/s] (positive), in joint order.
+        end_effectors: names of the end-effector frames of this model.
+        name: a label for reports.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        q_min: Sequence[float],
+        q_max: Sequence[float],
+        v_max: Sequence[float],
+        end_effectors: Sequence[str],
+        name: str = "robot",
+    ) -> None:
+        if model.nq != model.nv:
+            raise ValueError(f"only revolute/prismatic joints are supported (nq={model.nq}, nv={model.nv})")
+        self.model = model
+        self.data = model.createData()
+        self.name = name
+        self.joint_names: tuple[str, ...] = tuple(
+            model.names[j] for j in range(1, model.njoints) if model.joints[j].nq > 0
+        )
+        n = model.nq
+        self.q_min = _vector(q_min, n, "q_min")
+        self.q_max = _vector(q_max, n, "q_max")
+        self.v_max = _vector(v_max, n, "v_max")
+        if np.any(self.q_min >= self.q_max):
+            raise ValueError("q_min must be below q_max for every joint")
+        if np.any(self.v_max <= 0):
+            raise ValueError("v_max must be positive for every joint")
+        self._frame_ids: dict[str, int] = {}
+        self.end_effectors: tuple[str, ...] = tuple(end_effectors)
+        for frame in self.end_effectors:
+            self.frame_id(frame)
+        self._q = np.full(n, np.nan)
+        self._data_dot = model.createData()
+
+    @property
+    def nq(self) -> int:
+        """Number of joints (configuration and velocity dimension)."""
+        return self.model.nq
+
+    @property
+    def q(self) -> np.ndarray:
+        """The configuration of the last ``update`` (a copy) [rad]."""
+        return self._q.copy()
+
+    def neutral(self) -> np.ndarray:
+        """The zero configuration clipped into the limits [rad]."""
+        return np.clip(np.zeros(self.nq), self.q_min, self.q_max)
+
+    def frame_id(self, name: str) -> int:
+        """Pinocchio id of a frame; ``KeyError`` naming the known frames if absent."""
+        fid = self._frame_ids.get(name)
+        if fid is None:
+            if not self.model.existFrame(name):
+                known = ", ".join(f.name for f in self.model.frames)
+                raise KeyError(f"unknown frame {name!r}; frames of {self.name}: {known}")
+            fid = self._frame_ids[name] = self.model.getFrameId(name)
+        return fid
+
+    def check_q(self, q: np.ndarray) -> np.ndarray:
+        """Validate a configuration: shape (n,), finite. Returns it as a float array."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.nq,):
+            raise ValueError(f"q must have shape ({self.nq},) for joints {self.joint_names}, got {q.shape}")
+        if not np.all(np.isfinite(q)):
+            raise ValueError(f"q must be finite, got {q}")
+        return q
+
+    def update(self, q: np.ndarray) -> None:
+        """Compute forward kinematics and joint Jacobians at ``q`` [rad]; a no-op when q is unchanged."""
+        if np.array_equal(q, self._q):
+            return
+        q = self.check_q(q)
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        self._q[:] = q
+
+    def frame_pose(self, name: str) -> pin.SE3:
+        """Pose of frame ``name`` in the base frame at the last ``update`` (a copy)."""
+        return pin.SE3(self.data.oMf[self.frame_id(name)])
+
+    def frame_jacobian(self, name: str) -> np.ndarray:
+        """6×n Jacobian of frame ``name``, ``[linear; angular]``, LOCAL_WORLD_ALIGNED, at the last ``update``."""
+        return pin.getFrameJacobian(self.model, self.data, self.frame_id(name), _LWA)
+
+    def frame_jacobian_dot_qdot(self, name: str, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """``J̇(q, q̇)·q̇`` of frame ``name`` (6, ``[linear; angular]``, base frame) [m/s², rad/s²].
+
+        This is the classical (spatial-to-Cartesian) bias acceleration of the frame origin at zero joint
+        acceleration, as used by second-order closed-loop inverse kinematics.
+        """
+        q = self.check_q(q)
+        qdot = np.asarray(qdot, dtype=float)
+        if qdot.shape != (self.nq,) or not np.all(np.isfinite(qdot)):
+            raise ValueError(f"qdot must be a finite ({self.nq},) vector")
+        data = self._data_dot
+        pin.forwardKinematics(self.model, data, q, qdot, np.zeros(self.nq))
+        pin.updateFramePlacements(self.model, data)
+        acc = pin.getFrameClassicalAcceleration(self.model, data, self.frame_id(name), _LWA)
+        return np.concatenate([acc.linear, acc.angular])
+
+    def __repr__(self) -> str:
+        return f"RobotModel({self.name!r}, joints={list(self.joint_names)}, end_effectors={list(self.end_effectors)})"
+
+
+def _vector(values: Sequence[float], n: int, label: str) -> np.ndarray:
+    arr = np.asarray(values, dtype=float)
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{label} must be a finite vector of length {n}, got {arr!r}")
+    return arr

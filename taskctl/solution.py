@@ -1,0 +1,86 @@
+"""What every solver returns, and the interface every solver implements."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from taskctl.stack import Stack
+from taskctl.task import State
+
+
+class Status(str, Enum):
+    """Outcome of one solve."""
+
+    OK = "ok"
+    FAILED = "failed"
+
+
+@dataclass
+class LevelReport:
+    """Per-level result of one solve.
+
+    Attributes:
+        residual: weighted squared task residual of the level at the returned qdot.
+        slack: largest amount by which any row of the level was relaxed (0 when every row is met).
+        active: number of inequality rows at a bound.
+        status: the backend's outcome for this level.
+        time_us: wall time spent on this level [µs].
+    """
+
+    residual: float
+    slack: float
+    active: int
+    status: Status
+    time_us: float
+
+
+@dataclass
+class Solution:
+    """Joint velocity command of one tick and how it was obtained.
+
+    Attributes:
+        qdot: joint velocities [rad/s] (always finite; zeros when the solve failed).
+        status: ``Status.OK`` or ``Status.FAILED``.
+        solver: name of the solver that produced ``qdot`` (for a fallback chain: the one used).
+        levels: one report per stack level (empty for solvers that do not work level by level).
+        time_us: total solve time [µs].
+        message: why the solve failed, or extra information.
+    """
+
+    qdot: np.ndarray
+    status: Status
+    solver: str
+    levels: list[LevelReport] = field(default_factory=list)
+    time_us: float = 0.0
+    message: str = ""
+
+    @property
+    def ok(self) -> bool:
+        """True when the solve succeeded and qdot is finite."""
+        return self.status is Status.OK and bool(np.all(np.isfinite(self.qdot)))
+
+    @classmethod
+    def failed(cls, n: int, solver: str, message: str, time_us: float = 0.0) -> Solution:
+        """A failed solve: zero velocity, with the reason."""
+        return cls(np.zeros(n), Status.FAILED, solver, [], time_us, message)
+
+
+class Solver(ABC):
+    """A velocity-level IK solver working on a Stack. ``solve`` never raises on numerical trouble: it returns a
+    failed Solution instead."""
+
+    name: str = "solver"
+
+    def __init__(self, stack: Stack) -> None:
+        self.stack = stack
+
+    @abstractmethod
+    def solve(self, state: State) -> Solution:
+        """Joint velocities for this tick that respect the stack's hard limits."""
+
+    def reset(self) -> None:  # noqa: B027 - optional hook
+        """Forget warm starts and history."""

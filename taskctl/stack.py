@@ -1,0 +1,108 @@
+"""A stack: hard limits plus strictly ordered levels of weighted tasks."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from taskctl.task import Limit, Rows, State, Task
+
+TaskEntry = Task | tuple[Task, float]
+
+
+@dataclass
+class Level:
+    """One priority level: weighted tasks summed together, with Tikhonov damping on qdot.
+
+    Attributes:
+        tasks: ``(task, weight)`` pairs; weights are positive and multiply the task's squared residual.
+        damping: weight of ``‖qdot‖²`` added to the level's objective (singularity robustness) [(rad/s)⁻²].
+    """
+
+    tasks: list[tuple[Task, float]]
+    damping: float = 1e-6
+
+    def rows(self, state: State) -> list[tuple[Rows, float]]:
+        """Each task's rows at this tick with its weight."""
+        return [(task.rows(state), weight) for task, weight in self.tasks]
+
+
+class Stack:
+    """Hard limits plus ordered levels (level 0 has the highest priority).
+
+    Example::
+
+        stack = Stack(
+            limits=[JointPositionLimits(), JointVelocityLimits()],
+            levels=[[JointLimitTask()], [ee_task], [(Posture(q0), 1.0), (MinJointVelocity(), 1e-2)]],
+        )
+
+    Args:
+        levels: one sequence per level, each entry a task (weight 1) or a ``(task, weight)`` pair.
+        limits: hard velocity-bound limits, intersected into one box every level respects.
+        damping: damping of every level, a single value or one per level.
+    """
+
+    def __init__(
+        self,
+        levels: Sequence[Iterable[TaskEntry]],
+        limits: Iterable[Limit] = (),
+        damping: float | Sequence[float] = 1e-6,
+    ) -> None:
+        if len(levels) == 0:
+            raise ValueError("a stack needs at least one level")
+        dampings = [float(damping)] * len(levels) if np.isscalar(damping) else [float(d) for d in damping]
+        if len(dampings) != len(levels):
+            raise ValueError(f"{len(dampings)} damping values for {len(levels)} levels")
+        if any(not np.isfinite(d) or d < 0 for d in dampings):
+            raise ValueError(f"damping must be finite and non-negative, got {dampings}")
+        self.levels = [Level([_entry(e) for e in lvl], d) for lvl, d in zip(levels, dampings, strict=True)]
+        if any(not lvl.tasks for lvl in self.levels):
+            raise ValueError("every level needs at least one task")
+        self.limits = list(limits)
+        self._by_name: dict[str, Task] = {}
+        for task in self.tasks():
+            if task.name in self._by_name:
+                raise ValueError(f"two tasks are named {task.name!r}; give them distinct names")
+            self._by_name[task.name] = task
+
+    def tasks(self) -> list[Task]:
+        """Every task, level by level."""
+        return [task for lvl in self.levels for task, _ in lvl.tasks]
+
+    def task(self, name: str) -> Task:
+        """The task called ``name``; ``KeyError`` naming the known tasks otherwise."""
+        try:
+            return self._by_name[name]
+        except KeyError:
+            raise KeyError(f"no task named {name!r}; tasks: {sorted(self._by_name)}") from None
+
+    def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """Intersection of all hard limits' bounds on qdot [rad/s] (±inf where nothing bounds a joint)."""
+        n = state.model.nq
+        lower, upper = np.full(n, -np.inf), np.full(n, np.inf)
+        for limit in self.limits:
+            lo, hi = limit.bounds(state)
+            np.maximum(lower, lo, out=lower)
+            np.minimum(upper, hi, out=upper)
+        return lower, np.maximum(upper, lower)
+
+    def reset(self) -> None:
+        """Reset every task's internal history."""
+        for task in self.tasks():
+            task.reset()
+
+    def __repr__(self) -> str:
+        levels = "; ".join(", ".join(f"{t.name}×{w:g}" for t, w in lvl.tasks) for lvl in self.levels)
+        return f"Stack(limits={[lim.name for lim in self.limits]}, levels=[{levels}])"
+
+
+def _entry(entry: TaskEntry) -> tuple[Task, float]:
+    task, weight = entry if isinstance(entry, tuple) else (entry, 1.0)
+    if not isinstance(task, Task):
+        raise TypeError(f"a level entry must be a Task or (Task, weight), got {entry!r}")
+    if not np.isfinite(weight) or weight <= 0:
+        raise ValueError(f"weight of {task.name} must be positive and finite, got {weight}")
+    return task, float(weight)

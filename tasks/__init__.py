@@ -1,0 +1,1 @@
+"""Task objects: safety, tracking and optimization tasks for taskctl stacks."""
