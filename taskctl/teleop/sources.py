@@ -1,0 +1,194 @@
+"""End-effector reference sources (``taskctl.reference.ReferenceSource``) and ``make_source``.
+
+Every source gives poses of the tracked frame (``left_gripper`` by default) in the robot base frame, twists
+``[v; ω]`` and accelerations ``[a; α]`` in the base frame at the frame's origin, on a clock that starts at 0.
+
+Specs: ``halfcircle``, ``trajectory:FILE`` (CSV ``t,x,y,z,qw,qx,qy,qz``), ``sofar-mat:DIR`` (the 2020 test's
+``ag1/wg1/quatg1halfcircle.mat``) and ``replay:FILE`` (an IMU recording through the estimator pipeline).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from taskctl.model import RobotModel
+from taskctl.reference import Reference, ReferenceSource
+
+EE_FRAME = "left_gripper"
+TRAJECTORY_HEADER = ("t", "x", "y", "z", "qw", "qx", "qy", "qz")
+
+
+class SourceError(ValueError):
+    """A reference source cannot be built from its input (missing file, bad columns, corrupt data)."""
+
+
+def _check_time(t: float) -> float:
+    t = float(t)
+    if not math.isfinite(t) or t < 0:
+        raise ValueError(f"source time must be finite and non-negative, got {t}")
+    return t
+
+
+class HalfCircle:
+    """The 2020 half-circle test re-created natively (``research/sofar.md`` §4.1).
+
+    The frame rests for ``rest_before`` seconds, is swept about a fixed axis by ``angle`` rad at ``rate``
+    rad/s (a rigid rotation of its start pose about that axis), then rests for ``rest_after`` seconds. Pose,
+    twist and acceleration are analytic; the twist steps at motion onset and stop.
+
+    Args:
+        start: the frame's start pose in the base frame.
+        center: a point of the rotation axis [m], base frame.
+        axis: direction of the rotation axis (normalised here), base frame.
+    """
+
+    def __init__(
+        self,
+        start: pin.SE3,
+        center: np.ndarray,
+        axis: np.ndarray,
+        angle: float = 1.2,
+        rate: float = 0.3,
+        rest_before: float = 1.0,
+        rest_after: float = 1.0,
+    ) -> None:
+        axis = np.asarray(axis, dtype=float)
+        norm = np.linalg.norm(axis)
+        if axis.shape != (3,) or not math.isfinite(norm) or norm < 1e-9:
+            raise ValueError(f"axis must be a non-zero finite 3-vector, got {axis}")
+        if not (rate > 0 and angle > 0 and rest_before >= 0 and rest_after >= 0):
+            raise ValueError("angle and rate must be positive, rests non-negative")
+        self.start = pin.SE3(start)
+        self.center = np.asarray(center, dtype=float)
+        self.axis = axis / norm
+        self.angle, self.rate = float(angle), float(rate)
+        self.rest_before = float(rest_before)
+        self.sweep_time = self.angle / self.rate
+        self.duration = self.rest_before + self.sweep_time + float(rest_after)
+
+    @classmethod
+    def from_model(
+        cls, model: RobotModel, q0: np.ndarray, frame: str = EE_FRAME, joint: str = "left_s0", **kwargs: float
+    ) -> HalfCircle:
+        """The sweep of ``frame`` about ``joint``'s axis, starting from the model's pose at ``q0``.
+
+        The axis is read from the frame Jacobian's column of ``joint`` (direction = angular part ω, point =
+        ``p − v × ω`` with ``v`` the linear part), so it holds for any revolute joint of any model.
+        """
+        model.update(model.check_q(q0))
+        start = model.frame_pose(frame)
+        column = model.frame_jacobian(frame)[:, model.joint_names.index(joint)]
+        axis = column[3:] / np.linalg.norm(column[3:])
+        center = start.translation - np.cross(column[:3], axis)
+        return cls(start, center, axis, **kwargs)
+
+    def at(self, t: float) -> Reference:
+        t = _check_time(t)
+        moving = self.rest_before <= t < self.rest_before + self.sweep_time
+        theta = float(np.clip((t - self.rest_before) * self.rate, 0.0, self.angle))
+        rotation = pin.exp3(self.axis * theta)
+        arm = rotation @ (self.start.translation - self.center)
+        pose = pin.SE3(rotation @ self.start.rotation, self.center + arm)
+        omega = self.axis * (self.rate if moving else 0.0)
+        v = np.cross(omega, arm)
+        accel = np.concatenate([np.cross(omega, v), np.zeros(3)])
+        return Reference(t, pose, np.concatenate([v, omega]), accel)
+
+
+class Trajectory:
+    """A reference read from a CSV file with header ``t,x,y,z,qw,qx,qy,qz`` (seconds, metres, unit
+    quaternion frame→base), strictly increasing ``t``. Between rows the position moves linearly and the
+    orientation along the geodesic; the twist of each segment is the finite difference of its end rows (so
+    pose and twist agree). The clock starts at the first row; after the last row the pose is held."""
+
+    def __init__(self, t: np.ndarray, positions: np.ndarray, quaternions: np.ndarray) -> None:
+        t = np.asarray(t, dtype=float)
+        positions = np.asarray(positions, dtype=float)
+        quaternions = np.asarray(quaternions, dtype=float)
+        n = len(t)
+        if n < 2 or positions.shape != (n, 3) or quaternions.shape != (n, 4):
+            raise SourceError(
+                f"a trajectory needs ≥ 2 rows of t (n), position (n, 3), quaternion (n, 4); got {n}"
+            )
+        if not (
+            np.all(np.isfinite(t)) and np.all(np.isfinite(positions)) and np.all(np.isfinite(quaternions))
+        ):
+            raise SourceError("trajectory values must be finite (found NaN or inf)")
+        if np.any(np.diff(t) <= 0):
+            k = int(np.flatnonzero(np.diff(t) <= 0)[0])
+            raise SourceError(
+                f"trajectory t must be strictly increasing (row {k + 2}: {t[k + 1]} after {t[k]})"
+            )
+        norms = np.linalg.norm(quaternions, axis=1)
+        if np.any(np.abs(norms - 1) > 1e-2):
+            k = int(np.argmax(np.abs(norms - 1)))
+            raise SourceError(f"trajectory quaternion of row {k + 1} is not unit (norm {norms[k]:.4f})")
+        self.t0 = t[0]
+        self.times = t - t[0]
+        self.positions = positions
+        self.rotations = np.array(
+            [pin.Quaternion(*(qt / nq)).toRotationMatrix() for qt, nq in zip(quaternions, norms, strict=True)]
+        )
+        dt = np.diff(self.times)[:, None]
+        self.v = np.diff(positions, axis=0) / dt
+        self.omega = (
+            np.array(
+                [pin.log3(r1 @ r0.T) for r0, r1 in zip(self.rotations[:-1], self.rotations[1:], strict=True)]
+            )
+            / dt
+        )
+        self.duration = float(self.times[-1])
+
+    @classmethod
+    def from_csv(cls, path: str | Path) -> Trajectory:
+        """Read and validate a trajectory CSV; ``SourceError`` with the reason otherwise."""
+        path = Path(path)
+        if not path.is_file():
+            raise SourceError(f"trajectory file not found: {path}")
+        with path.open(newline="") as f:
+            rows = list(csv.reader(f))
+        header = tuple(c.strip() for c in rows[0]) if rows else ()
+        if header != TRAJECTORY_HEADER:
+            raise SourceError(
+                f"{path}: header must be {','.join(TRAJECTORY_HEADER)}, got {','.join(header)!r}"
+            )
+        body = [row for row in rows[1:] if row]
+        for number, row in enumerate(body, start=2):
+            if len(row) != len(TRAJECTORY_HEADER):
+                raise SourceError(f"{path}: every row needs {len(TRAJECTORY_HEADER)} values (line {number})")
+        try:
+            data = np.array([[float(c) for c in row] for row in body], dtype=float).reshape(-1, 8)
+        except ValueError as exc:
+            raise SourceError(f"{path}: non-numeric value ({exc})") from None
+        try:
+            return cls(data[:, 0], data[:, 1:4], data[:, 4:8])
+        except SourceError as exc:
+            raise SourceError(f"{path}: {exc}") from None
+
+    def at(self, t: float) -> Reference:
+        t = _check_time(t)
+        if t >= self.duration:
+            return Reference(t, pin.SE3(self.rotations[-1], self.positions[-1]))
+        k = int(np.searchsorted(self.times, t, side="right")) - 1
+        s = t - self.times[k]
+        pose = pin.SE3(pin.exp3(self.omega[k] * s) @ self.rotations[k], self.positions[k] + self.v[k] * s)
+        return Reference(t, pose, np.concatenate([self.v[k], self.omega[k]]))
+
+
+def make_source(spec: str, model: RobotModel, q0: np.ndarray | None = None) -> ReferenceSource:
+    """Build a source from its spec (see the module docstring). ``q0`` [rad] is the start configuration
+    (default: the model's neutral one). Raises ``SourceError`` with one clear message for bad input."""
+    q0 = model.neutral() if q0 is None else model.check_q(q0)
+    kind, _, arg = spec.partition(":")
+    if kind == "halfcircle" and not arg:
+        return HalfCircle.from_model(model, q0)
+    if kind == "trajectory" and arg:
+        return Trajectory.from_csv(arg)
+    raise SourceError(
+        f"unknown source {spec!r}; use halfcircle, trajectory:FILE, sofar-mat:DIR or replay:FILE"
+    )

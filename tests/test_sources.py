@@ -1,0 +1,128 @@
+"""Reference sources: the half-circle against forward kinematics, trajectory CSV interpolation and validation,
+spec parsing and error messages."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from taskctl.model import RobotModel
+from taskctl.teleop.sources import HalfCircle, SourceError, Trajectory, make_source
+
+FRAME, JOINT = "effector_body", "shoulder1_joint"
+
+
+@pytest.fixture(scope="module")
+def arm() -> RobotModel:
+    """Pinocchio's 6-dof sample manipulator: its first joint is a revolute base joint, like Baxter's s0."""
+    model = pin.buildSampleModelManipulator()
+    return RobotModel(model, [-3] * 6, [3] * 6, [2] * 6, [FRAME], "sample")
+
+
+def test_halfcircle_is_the_first_joint_turning_at_the_rate(arm: RobotModel) -> None:
+    q0 = np.array([0.1, -0.4, 0.7, 0.2, -0.3, 0.5])
+    source = HalfCircle.from_model(arm, q0, frame=FRAME, joint=JOINT)
+    assert source.duration == pytest.approx(1.0 + 1.2 / 0.3 + 1.0)
+    for t, theta in [(0.5, 0.0), (1.0, 0.0), (2.5, 0.45), (4.9, 1.17), (5.5, 1.2)]:
+        ref = source.at(t)
+        q = q0.copy()
+        q[0] += theta
+        arm.update(q)
+        fk = arm.frame_pose(FRAME)
+        np.testing.assert_allclose(ref.pose.translation, fk.translation, atol=1e-12)
+        np.testing.assert_allclose(ref.pose.rotation, fk.rotation, atol=1e-12)
+        moving = 1.0 <= t < 5.0
+        np.testing.assert_allclose(ref.twist, arm.frame_jacobian(FRAME)[:, 0] * 0.3 * moving, atol=1e-12)
+
+
+def test_halfcircle_accel_is_the_derivative_of_the_twist(arm: RobotModel) -> None:
+    source = HalfCircle.from_model(arm, arm.neutral(), frame=FRAME, joint=JOINT)
+    h = 1e-6
+    numeric = (source.at(3.0 + h).twist - source.at(3.0 - h).twist) / (2 * h)
+    np.testing.assert_allclose(source.at(3.0).accel, numeric, atol=1e-6)
+    assert np.linalg.norm(source.at(3.0).accel[:3]) > 0  # centripetal
+
+
+def test_halfcircle_rejects_bad_time(arm: RobotModel) -> None:
+    source = HalfCircle.from_model(arm, arm.neutral(), frame=FRAME, joint=JOINT)
+    for t in (-0.1, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="source time"):
+            source.at(t)
+
+
+def _write(path: Path, rows: list[list[float]], header: str = "t,x,y,z,qw,qx,qy,qz") -> Path:
+    path.write_text(header + "\n" + "\n".join(",".join(str(float(v)) for v in r) for r in rows) + "\n")
+    return path
+
+
+def test_trajectory_interpolates_and_differentiates(tmp_path: Path) -> None:
+    half = np.sqrt(0.5)
+    rows = [[2.0, 0, 0, 0, 1, 0, 0, 0], [3.0, 1, 0, 0, half, 0, 0, half], [4.0, 1, 2, 0, half, 0, 0, half]]
+    source = Trajectory.from_csv(_write(tmp_path / "ref.csv", rows))
+    assert source.duration == 2.0
+    mid = source.at(0.5)
+    np.testing.assert_allclose(mid.pose.translation, [0.5, 0, 0])
+    np.testing.assert_allclose(pin.log3(mid.pose.rotation), [0, 0, np.pi / 4], atol=1e-12)
+    np.testing.assert_allclose(mid.twist, [1, 0, 0, 0, 0, np.pi / 2], atol=1e-12)
+    np.testing.assert_allclose(source.at(1.5).twist, [0, 2, 0, 0, 0, 0], atol=1e-12)
+    end = source.at(10.0)
+    np.testing.assert_allclose(end.pose.translation, [1, 2, 0])
+    np.testing.assert_array_equal(end.twist, np.zeros(6))
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.floats(0.01, 1.0), min_size=2, max_size=8), st.floats(0, 1))
+def test_trajectory_passes_through_every_row(
+    tmp_path_factory: pytest.TempPathFactory, steps: list[float], frac: float
+) -> None:
+    rng = np.random.default_rng(len(steps))
+    t = np.concatenate([[0.0], np.cumsum(steps)])
+    quats = rng.normal(size=(len(t), 4))
+    quats /= np.linalg.norm(quats, axis=1)[:, None]
+    source = Trajectory(t, rng.normal(size=(len(t), 3)), quats)
+    for k in range(len(t) - 1):
+        # integrating the segment twist from row k lands on row k + 1
+        ref = source.at(t[k])
+        dt = t[k + 1] - t[k]
+        np.testing.assert_allclose(
+            ref.pose.translation + ref.twist[:3] * dt, source.positions[k + 1], atol=1e-9
+        )
+        np.testing.assert_allclose(
+            pin.exp3(ref.twist[3:] * dt) @ ref.pose.rotation, source.rotations[k + 1], atol=1e-9
+        )
+        inside = source.at(t[k] + frac * dt)
+        assert np.all(np.isfinite(inside.twist))
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("t,x,y,z\n0,0,0,0\n", "header must be"),
+        ("t,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n0,1,0,0,1,0,0,0\n", "strictly increasing"),
+        ("t,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n1,nan,0,0,1,0,0,0\n", "finite"),
+        ("t,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n1,a,0,0,1,0,0,0\n", "non-numeric"),
+        ("t,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n1,0,0,0,1,0\n", "every row needs 8"),
+        ("t,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n1,0,0,0,2,0,0,0\n", "not unit"),
+        ("t,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n", "≥ 2 rows"),
+        ("", "header must be"),
+    ],
+)
+def test_bad_trajectory_files_fail_with_one_clear_message(tmp_path: Path, content: str, message: str) -> None:
+    path = tmp_path / "bad.csv"
+    path.write_text(content)
+    with pytest.raises(SourceError, match=message):
+        Trajectory.from_csv(path)
+
+
+def test_make_source_specs(tmp_path: Path, arm: RobotModel) -> None:
+    path = _write(tmp_path / "ref.csv", [[0, 0, 0, 0, 1, 0, 0, 0], [1, 1, 0, 0, 1, 0, 0, 0]])
+    assert isinstance(make_source(f"trajectory:{path}", arm), Trajectory)
+    with pytest.raises(SourceError, match="not found"):
+        make_source(f"trajectory:{tmp_path / 'missing.csv'}", arm)
+    with pytest.raises(SourceError, match="unknown source"):
+        make_source("spiral", arm)
