@@ -1,1 +1,19 @@
 """Task objects: safety, tracking and optimization tasks for taskctl stacks."""
+
+from tasks.optimization import MinJointVelocity, Posture
+from tasks.safety import JointLimitTask, JointPositionLimits, JointVelocityLimits, approach_bounds
+from tasks.standard import standard_stack
+from tasks.tracking import FramePose, FramePoseSecondOrder, FrameTarget
+
+__all__ = [
+    "FramePose",
+    "FramePoseSecondOrder",
+    "FrameTarget",
+    "JointLimitTask",
+    "JointPositionLimits",
+    "JointVelocityLimits",
+    "MinJointVelocity",
+    "Posture",
+    "approach_bounds",
+    "standard_stack",
+]

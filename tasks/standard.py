@@ -1,0 +1,55 @@
+"""The standard stack used by the demo, the benchmarks and the solver comparisons."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from taskctl.model import RobotModel
+from taskctl.stack import Stack
+from tasks.optimization import MinJointVelocity, Posture
+from tasks.safety import JointLimitTask, JointPositionLimits, JointVelocityLimits
+from tasks.tracking import FramePose
+
+
+def standard_stack(
+    model: RobotModel,
+    frame: str | Sequence[str] = "left_gripper",
+    q_posture: Sequence[float] | None = None,
+    *,
+    tracking_gain: float = 10.0,
+    posture_gain: float = 1.0,
+    min_velocity_weight: float = 1e-2,
+    margin: float = 0.1,
+    limit_gain: float = 0.5,
+    damping: float | Sequence[float] = (1e-6, 1e-4, 1e-6),
+) -> Stack:
+    """Hard position and velocity limits; level 0 ``JointLimitTask``; level 1 ``FramePose`` of each frame;
+    level 2 ``Posture`` (toward ``q_posture``, default ``model.neutral()``) + ``MinJointVelocity``.
+
+    The tracking tasks are named ``FramePose[<frame>]`` and have no target yet: set one with
+    ``stack.task("FramePose[left_gripper]").set_target(pose)`` (or ``set_target_from_model``).
+
+    Args:
+        model: the robot; frames must exist in it.
+        frame: the tracked frame, or several (e.g. both grippers) tracked at the same level.
+        q_posture: preferred configuration [rad].
+        tracking_gain: CLIK gain [1/s]; posture_gain: posture rate [1/s].
+        min_velocity_weight: weight of ``MinJointVelocity`` relative to ``Posture`` (weight 1).
+        margin: joint-limit band [rad]; limit_gain: fraction of a limit distance closed per period.
+        damping: per-level damping (three values) or one for all levels.
+    """
+    frames = (frame,) if isinstance(frame, str) else tuple(frame)
+    for name in frames:
+        model.frame_id(name)
+    q_pref = model.neutral() if q_posture is None else np.asarray(q_posture, dtype=float)
+    return Stack(
+        limits=[JointPositionLimits(gain=limit_gain), JointVelocityLimits()],
+        levels=[
+            [JointLimitTask(margin=margin, gain=limit_gain)],
+            [FramePose(name, gain=tracking_gain) for name in frames],
+            [Posture(q_pref, gain=posture_gain), (MinJointVelocity(), min_velocity_weight)],
+        ],
+        damping=damping,
+    )

@@ -1,0 +1,172 @@
+"""Tracking: closed-loop inverse kinematics of a frame's pose (first and second order).
+
+Frames: the target pose is the frame's pose in the robot base frame; twists and accelerations are
+``[linear; angular]`` in the base frame at the frame's origin (pinocchio ``LOCAL_WORLD_ALIGNED``), in m/s,
+rad/s, m/s², rad/s². The pose error is ``e = [p_ref − p; log(R_ref·Rᵀ)]`` (see :mod:`taskctl.geometry`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from taskctl.geometry import pose_error
+from taskctl.model import RobotModel
+from taskctl.reference import Reference
+from taskctl.task import Rows, State, Task
+
+Mask = str | Sequence[bool] | None
+_MASKS = {"position": (True,) * 3 + (False,) * 3, "orientation": (False,) * 3 + (True,) * 3}
+
+
+def _mask_indices(mask: Mask) -> np.ndarray:
+    """Row indices selected by a mask: None (all six), "position", "orientation" or six booleans."""
+    if mask is None:
+        return np.arange(6)
+    if isinstance(mask, str):
+        if mask not in _MASKS:
+            raise ValueError(f"unknown mask {mask!r}; use 'position', 'orientation' or six booleans")
+        mask = _MASKS[mask]
+    flags = np.asarray(mask)
+    if flags.shape != (6,) or flags.dtype != bool or not flags.any():
+        raise ValueError(f"a mask must be six booleans with at least one True, got {mask!r}")
+    return np.flatnonzero(flags)
+
+
+def _gain_vector(gain: float | Sequence[float], label: str) -> np.ndarray:
+    """A gain given as a scalar or per coordinate, as a (6,) non-negative finite vector [1/s or 1/s²]."""
+    values = np.broadcast_to(np.asarray(gain, dtype=float), (6,)).copy()
+    if not np.all(np.isfinite(values)) or np.any(values < 0):
+        raise ValueError(f"{label} must be finite and non-negative, got {gain!r}")
+    return values
+
+
+def _six_vector(value: np.ndarray | None, label: str) -> np.ndarray:
+    if value is None:
+        return np.zeros(6)
+    arr = np.array(value, dtype=float)
+    if arr.shape != (6,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{label} must be a finite 6-vector [linear; angular], got {value!r}")
+    return arr
+
+
+def _checked_pose(pose: pin.SE3) -> pin.SE3:
+    if not isinstance(pose, pin.SE3):
+        raise TypeError(f"a target pose must be a pinocchio.SE3, got {type(pose).__name__}")
+    if not (np.all(np.isfinite(pose.translation)) and np.all(np.isfinite(pose.rotation))):
+        raise ValueError("target pose must be finite")
+    R = pose.rotation
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) <= 0:
+        raise ValueError("target rotation is not a proper rotation matrix")
+    return pin.SE3(pose)
+
+
+@dataclass
+class FrameTarget(Task):
+    """Common part of frame-pose tracking tasks: the frame, the row mask and the target.
+
+    Attributes:
+        frame: name of the tracked frame in the robot model.
+        mask: rows to track: None (6-D pose), "position", "orientation", or six booleans ``[x y z rx ry rz]``.
+    """
+
+    frame: str
+    mask: Mask = None
+    target: pin.SE3 | None = field(default=None, init=False, repr=False)
+    twist: np.ndarray = field(default_factory=lambda: np.zeros(6), init=False, repr=False)
+    accel: np.ndarray = field(default_factory=lambda: np.zeros(6), init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            self.name = f"{type(self).__name__}[{self.frame}]"
+        self._rows = _mask_indices(self.mask)
+
+    def set_target(
+        self, pose: pin.SE3 | Reference, twist: np.ndarray | None = None, accel: np.ndarray | None = None
+    ) -> None:
+        """Set the target pose (base frame) and, optionally, its twist and acceleration (zero if omitted).
+
+        A :class:`~taskctl.reference.Reference` may be given instead; its twist and accel are used.
+
+        Raises:
+            TypeError, ValueError: for a pose that is not a finite rotation + translation, or twist/accel that
+                are not finite 6-vectors.
+        """
+        if isinstance(pose, Reference):
+            pose, twist, accel = pose.pose, pose.twist, pose.accel
+        self.target = _checked_pose(pose)
+        self.twist = _six_vector(twist, "twist")
+        self.accel = _six_vector(accel, "accel")
+
+    def set_target_from_model(self, model: RobotModel) -> None:
+        """Hold the frame where it is: target = its current pose (at the model's last update), at rest."""
+        self.set_target(model.frame_pose(self.frame))
+
+    def error(self, model: RobotModel) -> np.ndarray:
+        """Full (6,) pose error ``[p_ref − p; ρ]`` of the frame at the model's last update [m; rad]."""
+        if self.target is None:
+            raise RuntimeError(f"{self.name}: no target set (call set_target or set_target_from_model)")
+        return pose_error(self.target, model.data.oMf[model.frame_id(self.frame)])
+
+    def _masked_rows(self, J: np.ndarray, desired: np.ndarray, error: np.ndarray) -> Rows:
+        """Equality rows ``J·qdot = desired`` restricted to the mask, with error and feed-forward metadata."""
+        rows = self._rows
+        A = J[rows]
+        return Rows.equality(A, desired[rows], error=error[rows], jacobian=A, feedforward=self.twist[rows])
+
+
+@dataclass
+class FramePose(FrameTarget):
+    """First-order CLIK: ``J·qdot = v_ref + K·e`` (base-frame twist of the frame).
+
+    Attributes:
+        gain: feedback gain K [1/s], a scalar or six values ``[x y z rx ry rz]``.
+    """
+
+    gain: float | Sequence[float] = 10.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._gain = _gain_vector(self.gain, "gain")
+
+    def rows(self, state: State) -> Rows:
+        """Equality rows: desired frame twist [m/s; rad/s]."""
+        error = self.error(state.model)
+        J = state.model.frame_jacobian(self.frame)
+        return self._masked_rows(J, self.twist + self._gain * error, error)
+
+
+@dataclass
+class FramePoseSecondOrder(FrameTarget):
+    """Second-order CLIK (the 2020 "IK2" law), discretised on the velocity level.
+
+    The law ``J·q̈ = a_ref − J̇q̇ + Kv·(v_ref − J·q̇) + Kp·e`` is integrated over one period from the previous
+    command ``q̇_prev``: the rows ask for
+    ``J·qdot = J·q̇_prev + dt·(a_ref − J̇q̇_prev + Kv·(v_ref − J·q̇_prev) + Kp·e)``,
+    with ``J̇q̇_prev`` the frame's bias acceleration at ``(q, q̇_prev)`` (base frame).
+
+    Attributes:
+        kp: position-error gain Kp [1/s²], a scalar or six values.
+        kv: velocity-error gain Kv [1/s], a scalar or six values.
+    """
+
+    kp: float | Sequence[float] = 100.0
+    kv: float | Sequence[float] = 20.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._kp = _gain_vector(self.kp, "kp")
+        self._kv = _gain_vector(self.kv, "kv")
+
+    def rows(self, state: State) -> Rows:
+        """Equality rows: desired frame twist at the end of this period [m/s; rad/s]."""
+        model = state.model
+        error = self.error(model)
+        J = model.frame_jacobian(self.frame)
+        twist_prev = J @ state.qdot_prev
+        bias = model.frame_jacobian_dot_qdot(self.frame, state.q, state.qdot_prev)
+        accel = self.accel - bias + self._kv * (self.twist - twist_prev) + self._kp * error
+        return self._masked_rows(J, twist_prev + state.dt * accel, error)
