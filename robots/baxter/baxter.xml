@@ -6,11 +6,17 @@
   BSD 3-clause licence, see the LICENSE next to the official URDF).
 
   Bodies carry the URDF link names and frames; joints carry the URDF joint names, axes, limits and damping.
-  Inertials are the URDF's (mass, centre of mass, and the inertia tensor in the URDF inertial frame via quat).
+  Inertials are the URDF's: mass, centre of mass, and the inertia tensor rotated from the URDF inertial frame
+  into the body frame (fullinertia); the zero-inertia left/right_gripper tip links get 1e-10 kg·m².
   Not carried over: the 0.1 g placeholder links (itb, camera, range, accelerometer, visual and collision helper
   links; their geometry is merged into the parent body), head_pan (fixed at 0 here), the gripper finger slides
-  (fixed closed at 0) and meshes (primitive shapes stand in). Velocity limits live in robots/baxter/limits.py.
+  (fixed at 0) and meshes (primitive shapes stand in). Velocity limits live in robots/baxter/limits.py.
   The base frame (URDF "base", identical to "torso") is the world frame; the floor is 0.93 m below it.
+
+  Simulation choices (not in the URDF): arm bodies are gravity compensated (gravcomp, as Baxter's own controller
+  does); position servos on the 14 arm joints, force-limited to the URDF efforts, with gains that give a damping
+  ratio near 1 at the neutral pose (kp/kv: shoulders 2000/150, elbows 1200/60, w0 w1 400/12, w2 200/6); 0.01
+  kg·m² armature stands in for rotor inertia. Robot geoms collide with the floor only (contype 1, conaffinity 0).
 -->
 <mujoco model="baxter">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
@@ -220,19 +226,19 @@
   </worldbody>
 
   <actuator>
-    <position name="left_s0" joint="left_s0" kp="1500" kv="60" inheritrange="1" forcerange="-50 50"/>
-    <position name="left_s1" joint="left_s1" kp="1500" kv="60" inheritrange="1" forcerange="-50 50"/>
-    <position name="left_e0" joint="left_e0" kp="1000" kv="30" inheritrange="1" forcerange="-50 50"/>
-    <position name="left_e1" joint="left_e1" kp="1000" kv="30" inheritrange="1" forcerange="-50 50"/>
-    <position name="left_w0" joint="left_w0" kp="200" kv="4" inheritrange="1" forcerange="-15 15"/>
-    <position name="left_w1" joint="left_w1" kp="200" kv="4" inheritrange="1" forcerange="-15 15"/>
-    <position name="left_w2" joint="left_w2" kp="100" kv="1.5" inheritrange="1" forcerange="-15 15"/>
-    <position name="right_s0" joint="right_s0" kp="1500" kv="60" inheritrange="1" forcerange="-50 50"/>
-    <position name="right_s1" joint="right_s1" kp="1500" kv="60" inheritrange="1" forcerange="-50 50"/>
-    <position name="right_e0" joint="right_e0" kp="1000" kv="30" inheritrange="1" forcerange="-50 50"/>
-    <position name="right_e1" joint="right_e1" kp="1000" kv="30" inheritrange="1" forcerange="-50 50"/>
-    <position name="right_w0" joint="right_w0" kp="200" kv="4" inheritrange="1" forcerange="-15 15"/>
-    <position name="right_w1" joint="right_w1" kp="200" kv="4" inheritrange="1" forcerange="-15 15"/>
-    <position name="right_w2" joint="right_w2" kp="100" kv="1.5" inheritrange="1" forcerange="-15 15"/>
+    <position name="left_s0" joint="left_s0" kp="2000" kv="150" ctrlrange="-1.70167993878 1.70167993878" forcerange="-50 50"/>
+    <position name="left_s1" joint="left_s1" kp="2000" kv="150" ctrlrange="-2.147 1.047" forcerange="-50 50"/>
+    <position name="left_e0" joint="left_e0" kp="1200" kv="60" ctrlrange="-3.05417993878 3.05417993878" forcerange="-50 50"/>
+    <position name="left_e1" joint="left_e1" kp="1200" kv="60" ctrlrange="-0.05 2.618" forcerange="-50 50"/>
+    <position name="left_w0" joint="left_w0" kp="400" kv="12" ctrlrange="-3.059 3.059" forcerange="-15 15"/>
+    <position name="left_w1" joint="left_w1" kp="400" kv="12" ctrlrange="-1.57079632679 2.094" forcerange="-15 15"/>
+    <position name="left_w2" joint="left_w2" kp="200" kv="6" ctrlrange="-3.059 3.059" forcerange="-15 15"/>
+    <position name="right_s0" joint="right_s0" kp="2000" kv="150" ctrlrange="-1.70167993878 1.70167993878" forcerange="-50 50"/>
+    <position name="right_s1" joint="right_s1" kp="2000" kv="150" ctrlrange="-2.147 1.047" forcerange="-50 50"/>
+    <position name="right_e0" joint="right_e0" kp="1200" kv="60" ctrlrange="-3.05417993878 3.05417993878" forcerange="-50 50"/>
+    <position name="right_e1" joint="right_e1" kp="1200" kv="60" ctrlrange="-0.05 2.618" forcerange="-50 50"/>
+    <position name="right_w0" joint="right_w0" kp="400" kv="12" ctrlrange="-3.059 3.059" forcerange="-15 15"/>
+    <position name="right_w1" joint="right_w1" kp="400" kv="12" ctrlrange="-1.57079632679 2.094" forcerange="-15 15"/>
+    <position name="right_w2" joint="right_w2" kp="200" kv="6" ctrlrange="-3.059 3.059" forcerange="-15 15"/>
   </actuator>
 </mujoco>

@@ -19,7 +19,7 @@ class JointMap:
     Attributes:
         qpos_indices, dof_indices, actuator_indices: integer arrays in ``joint_names`` order.
         ctrl_lead: per joint, ``(kv + joint damping) / kp`` [s] of its position actuator: with
-            ``ctrl = q + ctrl_lead·q̇`` a servo following a steady ramp ``q(t)`` has no velocity lag.
+            ``ctrl = q + ctrl_lead·q̇`` the servo follows a steady ramp ``q(t)`` without velocity lag.
     """
 
     def __init__(self, mj_model: mujoco.MjModel, joint_names: Sequence[str]) -> None:
@@ -52,14 +52,20 @@ class JointMap:
         """Write joint positions [rad] (e.g. to reset a simulation; call ``mj_forward`` afterwards)."""
         data.qpos[self.qpos_indices] = self._checked(q, "q")
 
-    def set_ctrl(self, data: mujoco.MjData, q: np.ndarray, qdot: np.ndarray | None = None) -> None:
-        """Command the position actuators to ``q`` [rad], led by ``ctrl_lead·qdot`` given ``qdot`` [rad/s].
+    def set_ctrl(
+        self, data: mujoco.MjData, q: np.ndarray, qdot: np.ndarray | None = None, hold: float = 0.0
+    ) -> None:
+        """Command the position actuators to ``q`` [rad]; given ``qdot`` [rad/s], lead it to cancel servo lag.
 
-        MuJoCo clamps ``ctrl`` to each actuator's ``ctrlrange`` (the joint range).
+        ``ctrl = q + (ctrl_lead − hold/2)·qdot``: a command for the end of a control period of ``hold``
+        seconds, held over that period (zero-order hold), is on average ``hold/2`` early, so the lead shrinks
+        by that much. MuJoCo clamps ``ctrl`` to each actuator's ``ctrlrange`` (the joint range).
         """
         target = self._checked(q, "q")
         if qdot is not None:
-            target = target + self.ctrl_lead * self._checked(qdot, "qdot")
+            if not (np.isfinite(hold) and hold >= 0.0):
+                raise ValueError(f"hold must be a finite period >= 0 s, got {hold}")
+            target = target + (self.ctrl_lead - 0.5 * hold) * self._checked(qdot, "qdot")
         data.ctrl[self.actuator_indices] = target
 
     def _checked(self, values: np.ndarray, label: str) -> np.ndarray:
