@@ -1,0 +1,233 @@
+"""The benchmark scenarios: named, deterministic tracking and reaching problems on the Baxter's left arm.
+
+Each ``TrackingScenario`` holds a start configuration ``q0`` [rad] and a ``ReferenceSource`` for the
+tracked frame (poses in the robot base frame); ``ReachScenario`` holds random start/goal pairs for the
+convergence test.
+Joints are addressed by name (``left_s0`` …), so the scenarios hold for any model that has the left arm.
+
+- ``halfcircle``: the 2020 test (``research/sofar.md`` §4.1): from q = 0, the stretched arm's gripper swept
+  1.2 rad about the ``left_s0`` axis at 0.3 rad/s (velocity steps at onset and stop). Generator: the sim's
+  ``taskctl.teleop.sources.HalfCircle``.
+- ``retract``: the 2020 report's second test: the gripper of the nearly stretched arm retracts 0.3 m on
+  itself along the arm's x axis (the ``left_s0`` frame's x, the 2020 DH base x) at fixed orientation, over
+  3 s (quintic, peak 0.19 m/s). It starts at q = (e1 = 0.3 rad, others 0), not at q = 0 as in 2020: at q = 0
+  the first-order way to retract bends e1 negative, which the 2020 model allowed (e1 ≥ −0.3) and the URDF
+  does not (e1 ≥ −0.05), so every differential solver stays stuck at the limit from there.
+- ``figure8``: two figure-eights, 0.3 m wide and 0.2 m tall, in the vertical plane across the arm, in 9 s
+  (peak 0.65 m/s, joint speeds up to ≈ 1.45 rad/s of the 1.5 allowed), with a ±0.35 rad orientation
+  swing about the gripper's x axis.
+- ``joint-limit``: the pose of a joint path that drives ``left_s0`` 0.4 rad past its upper limit and back:
+  the solver must stop at the limit without violating it and keep tracking what it can.
+- ``singularity``: the pose of a joint path that straightens elbow and wrist (``left_e1`` = ``left_w1`` = 0:
+  the arm at its workspace boundary) and bends them back.
+- ``random-reach``: N goals = FK of uniform random q within the limits, each from its own uniform random
+  start, held until converged (≤ 1 mm and ≤ 1 mrad) within a step budget: success rate and time to converge.
+- ``phone``: a recorded IMU stream through the estimator and teleop mapping (see ``benchmarks.phone``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from benchmarks.paths import CurveReference, FigureEight, JointPathReference, Line
+from taskctl.model import RobotModel
+from taskctl.reference import ReferenceSource
+from taskctl.teleop.sources import EE_FRAME, HalfCircle
+
+REACH_COUNT = 1000
+QUICK_REACH_COUNT = 40
+REACH_POS_TOL = 1e-3
+REACH_ROT_TOL = 1e-3
+REACH_TIME = 6.0
+
+READY = {"left_s1": -0.55, "left_e1": 1.2, "left_w1": 0.9}
+"""A well-conditioned left-arm pose [rad]: Baxter's neutral pose with elbow and wrist bent further, so that
+the figure-eight stays clear of the stretched-elbow singularity (from the neutral e1 = 0.75 it does not)."""
+
+
+@dataclass(frozen=True)
+class TrackingScenario:
+    """Follow a reference from ``q0``.
+
+    Attributes:
+        name: scenario name.
+        description: one line for reports.
+        q0: start configuration [rad], ``model.joint_names`` order.
+        source: the reference of ``frame`` (duration = the scenario's length).
+        frame: the tracked frame.
+    """
+
+    name: str
+    description: str
+    q0: np.ndarray
+    source: ReferenceSource
+    frame: str = EE_FRAME
+
+    @property
+    def duration(self) -> float:
+        """Length of the scenario [s]."""
+        return float(self.source.duration)
+
+
+@dataclass(frozen=True)
+class ReachScenario:
+    """Reach each goal pose from its own start configuration, holding the goal as the reference.
+
+    Attributes:
+        name, description: as for ``TrackingScenario``.
+        starts: (N, n) start configurations [rad].
+        goals: N goal poses of ``frame`` in the base frame (FK of reachable configurations).
+        pos_tol, rot_tol: convergence thresholds [m], [rad].
+        time_budget: simulated time allowed per goal [s].
+        frame: the controlled frame.
+    """
+
+    name: str
+    description: str
+    starts: np.ndarray
+    goals: list[pin.SE3] = field(repr=False)
+    pos_tol: float = REACH_POS_TOL
+    rot_tol: float = REACH_ROT_TOL
+    time_budget: float = REACH_TIME
+    frame: str = EE_FRAME
+
+
+Scenario = TrackingScenario | ReachScenario
+
+
+@dataclass(frozen=True)
+class ScenarioOptions:
+    """Knobs shared by every scenario builder.
+
+    Attributes:
+        quick: a smaller, faster variant (fewer random-reach goals, a shorter phone recording).
+        reach_count: number of random-reach goals (default 1000; ``quick`` uses 40).
+        seed: seed of every random draw [-].
+        data_dir: the shared data folder (for ``phone``), or None.
+    """
+
+    quick: bool = False
+    reach_count: int | None = None
+    seed: int = 0
+    data_dir: str | None = None
+
+
+def configuration(model: RobotModel, angles: Mapping[str, float] | None = None) -> np.ndarray:
+    """The configuration with the named joints at ``angles`` [rad] and every other joint at 0.
+
+    ``KeyError`` names the model's joints when a name is unknown.
+    """
+    q = np.zeros(model.nq)
+    for name, value in (angles or {}).items():
+        if name not in model.joint_names:
+            raise KeyError(f"unknown joint {name!r}; joints: {model.joint_names}")
+        q[model.joint_names.index(name)] = value
+    return q
+
+
+def halfcircle(model: RobotModel, options: ScenarioOptions) -> TrackingScenario:
+    """The 2020 half-circle test from q = 0."""
+    q0 = configuration(model)
+    source = HalfCircle.from_model(model, q0, EE_FRAME)
+    return TrackingScenario(
+        "halfcircle", "2020 test: 1.2 rad sweep of the stretched arm at 0.3 rad/s", q0, source
+    )
+
+
+def retract(model: RobotModel, options: ScenarioOptions) -> TrackingScenario:
+    """The arm retracting on itself by 0.3 m along its x axis, from the elbow bent by 0.3 rad."""
+    q0 = configuration(model, {"left_e1": 0.3})
+    model.update(q0)
+    start = model.frame_pose(EE_FRAME)
+    arm_x = model.data.oMi[model.model.getJointId("left_s0")].rotation[:, 0]
+    source = CurveReference(Line(start.translation, -0.3 * arm_x), start.rotation, move_duration=3.0)
+    description = "2020 test 2: retract 0.3 m along the arm's x, elbow at 0.3 rad"
+    return TrackingScenario("retract", description, q0, source)
+
+
+def figure8(model: RobotModel, options: ScenarioOptions) -> TrackingScenario:
+    """Two fast figure-eights across the arm with an orientation swing."""
+    q0 = configuration(model, READY)
+    model.update(q0)
+    start = model.frame_pose(EE_FRAME)
+    shoulder = model.data.oMi[model.model.getJointId("left_s0")].translation
+    radial = start.translation - shoulder
+    across = np.cross([0.0, 0.0, 1.0], radial)
+    curve = FigureEight(
+        start.translation,
+        across / np.linalg.norm(across),
+        np.array([0.0, 0.0, 1.0]),
+        half_width=0.15,
+        height=0.2,
+        loops=2,
+        tilt=0.35,
+    )
+    source = CurveReference(curve, start.rotation, move_duration=9.0, axis=np.array([1.0, 0.0, 0.0]))
+    return TrackingScenario("figure8", "two 0.3 x 0.2 m figure-eights in 9 s, ±0.35 rad swing", q0, source)
+
+
+def joint_limit(model: RobotModel, options: ScenarioOptions) -> TrackingScenario:
+    """A path whose pose needs ``left_s0`` 0.4 rad beyond its upper limit, and back."""
+    q0 = configuration(model, {**READY, "left_s0": 0.9})
+    beyond = q0.copy()
+    s0 = model.joint_names.index("left_s0")
+    beyond[s0] = model.q_max[s0] + 0.4
+    source = JointPathReference(model, EE_FRAME, [q0, beyond, q0], segment_duration=2.5)
+    return TrackingScenario(
+        "joint-limit", "pose needing left_s0 0.4 rad past its limit, and back", q0, source
+    )
+
+
+def singularity(model: RobotModel, options: ScenarioOptions) -> TrackingScenario:
+    """A path that straightens the arm to its workspace boundary and bends it back."""
+    q0 = configuration(model, READY)
+    straight = configuration(model, {**READY, "left_e1": 0.0, "left_w1": 0.0})
+    source = JointPathReference(model, EE_FRAME, [q0, straight, q0], segment_duration=3.0)
+    return TrackingScenario("singularity", "stretch elbow and wrist straight (boundary) and back", q0, source)
+
+
+def random_reach(model: RobotModel, options: ScenarioOptions) -> ReachScenario:
+    """Random reachable goals (FK of uniform random q within limits) from uniform random starts."""
+    count = options.reach_count or (QUICK_REACH_COUNT if options.quick else REACH_COUNT)
+    if count < 1:
+        raise ValueError(f"random-reach needs at least one goal, got {count}")
+    rng = np.random.default_rng(options.seed)
+    span = model.q_max - model.q_min
+    starts = model.q_min + span * rng.random((count, model.nq))
+    goal_q = model.q_min + span * rng.random((count, model.nq))
+    goals = []
+    for q in goal_q:
+        model.update(q)
+        goals.append(model.frame_pose(EE_FRAME))
+    description = f"{count} random reachable poses from random starts, ≤ 1 mm / 1 mrad in {REACH_TIME:g} s"
+    return ReachScenario("random-reach", description, starts, goals)
+
+
+Builder = Callable[[RobotModel, ScenarioOptions], Scenario]
+
+BUILDERS: dict[str, Builder] = {
+    "halfcircle": halfcircle,
+    "retract": retract,
+    "figure8": figure8,
+    "joint-limit": joint_limit,
+    "singularity": singularity,
+    "random-reach": random_reach,
+}
+
+
+def names() -> list[str]:
+    """Every scenario name, in report order."""
+    return list(BUILDERS)
+
+
+def build(name: str, model: RobotModel, options: ScenarioOptions | None = None) -> Scenario:
+    """The scenario called ``name`` for ``model``; ``KeyError`` listing the names otherwise."""
+    try:
+        builder = BUILDERS[name]
+    except KeyError:
+        raise KeyError(f"unknown scenario {name!r}; scenarios: {', '.join(names())}") from None
+    return builder(model, options or ScenarioOptions())
