@@ -106,6 +106,11 @@ class JointLogWriter:
         self._file.write(f"# {t:.6f} {_clean(text)}\n")
         self._file.flush()
 
+    @property
+    def closed(self) -> bool:
+        """True once ``close`` has run."""
+        return self._file.closed
+
     def close(self) -> None:
         """Flush and close the file (idempotent)."""
         if not self._file.closed:

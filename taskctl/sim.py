@@ -1,0 +1,199 @@
+"""Sinks: where joint commands go. ``MujocoSim`` (the MuJoCo Baxter, physics or kinematic) and
+``CallbackSink`` (a user's function, e.g. a ROS publisher).
+
+A sink implements ``apply(q_cmd, qdot_cmd, t)``, ``read() -> (q, ee_pose)`` and ``reset(q)`` (see
+``taskctl.teleop.session.Sink``). Joints are matched by name; positions in rad, velocities in rad/s, poses
+in the base (= MuJoCo world) frame.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from robots.baxter.mujoco_map import JointMap
+from taskctl.model import RobotModel
+
+
+class CallbackSink:
+    """Sends every command to ``publish(q_cmd, qdot_cmd, t)`` and reports the commanded configuration back
+    (open loop, end-effector pose by forward kinematics of ``model``). Use it to drive a real robot or a ROS
+    node from the controller; ``reset(q)`` publishes ``q`` with zero velocity.
+
+    Args:
+        model: the robot model (joint order of the vectors given to ``publish``: ``model.joint_names``).
+        publish: called once per tick with copies of the command.
+        ee_frame: the frame whose pose ``read`` reports.
+    """
+
+    def __init__(
+        self,
+        model: RobotModel,
+        publish: Callable[[np.ndarray, np.ndarray, float], None],
+        ee_frame: str = "left_gripper",
+    ) -> None:
+        self.model = model
+        self.publish = publish
+        self.ee_frame = ee_frame
+        self._q = model.neutral()
+        self._t = 0.0
+
+    def apply(self, q_cmd: np.ndarray, qdot_cmd: np.ndarray, t: float) -> None:
+        self._q = self.model.check_q(q_cmd).copy()
+        self._t = t
+        self.publish(self._q.copy(), np.array(qdot_cmd, dtype=float), t)
+
+    def read(self) -> tuple[np.ndarray, pin.SE3]:
+        self.model.update(self._q)
+        return self._q.copy(), self.model.frame_pose(self.ee_frame)
+
+    def reset(self, q: np.ndarray) -> None:
+        self.apply(q, np.zeros(self.model.nq), self._t)
+
+
+class MujocoSim:
+    """A MuJoCo robot driven by joint position targets.
+
+    Physics mode (default): ``q_cmd`` is the configuration for the end of the control period; each ``apply``
+    steps the physics (``mj_model.opt.timestep``, 2 ms for the Baxter MJCF = 500 Hz) until the simulation
+    time reaches ``t + period``, moving the position target linearly from the previous command to ``q_cmd``
+    (as a robot's joint interpolator does). The position actuators get ``q_cmd + lead·qdot_cmd``
+    (``JointMap.ctrl_lead``), which turns their ``kp·(target − q) − kv·q̇`` into a PD law with velocity
+    feed-forward; gravity is compensated by the MJCF's ``gravcomp``. Joints that ``model`` does not have
+    (e.g. the other arm) hold their initial configuration.
+
+    Kinematic mode: ``q_cmd`` is written into ``qpos`` and ``mj_forward`` runs.
+
+    Args:
+        model: the controller's robot model (joint names and order of every vector).
+        mj_model: the MuJoCo model; joints and position actuators named like ``model.joint_names``.
+        period: the control period [s].
+        kinematic: kinematic instead of physics mode.
+        ee_site: the MuJoCo site whose pose ``read`` reports.
+        viewer: open MuJoCo's passive viewer (needs a display).
+        video: write an MP4 of the run there (offscreen rendering, ``MUJOCO_GL=egl``).
+    """
+
+    def __init__(
+        self,
+        model: RobotModel,
+        mj_model: mujoco.MjModel,
+        period: float = 0.01,
+        kinematic: bool = False,
+        ee_site: str = "left_gripper",
+        viewer: bool = False,
+        video: str | Path | None = None,
+    ) -> None:
+        if not period > 0:
+            raise ValueError(f"period must be positive, got {period}")
+        self.model = model
+        self.mj_model = mj_model
+        self.data = mujoco.MjData(mj_model)
+        self.period = float(period)
+        self.kinematic = kinematic
+        self.site_id = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_SITE, ee_site)
+        if self.site_id < 0:
+            raise KeyError(f"the MuJoCo model has no site named {ee_site!r}")
+        self.joints = JointMap(mj_model, model.joint_names)
+        self.data.ctrl[:] = _all_position_targets(mj_model, self.data)
+        self._q_target = self.joints.qpos(self.data)
+        mujoco.mj_forward(mj_model, self.data)
+        self._viewer = _open_viewer(mj_model, self.data) if viewer else None
+        self._video = _VideoWriter(mj_model, video, 1.0 / period) if video is not None else None
+
+    def apply(self, q_cmd: np.ndarray, qdot_cmd: np.ndarray, t: float) -> None:
+        q_cmd = self.model.check_q(q_cmd)
+        qdot_cmd = np.asarray(qdot_cmd, dtype=float)
+        if self.kinematic:
+            self.joints.set_qpos(self.data, q_cmd)
+            self.data.qvel[self.joints.dof_indices] = qdot_cmd
+            self.data.time = t + self.period
+            mujoco.mj_forward(self.mj_model, self.data)
+        else:
+            self.data.time = min(
+                self.data.time, t
+            )  # a caller's clock that restarted rewinds the simulation's
+            steps = max(1, round((t + self.period - self.data.time) / self.mj_model.opt.timestep))
+            start = self._q_target
+            for k in range(steps):  # the target of each step is the interpolated command at the step's start
+                self.joints.set_ctrl(self.data, start + (q_cmd - start) * (k / steps), qdot_cmd)
+                mujoco.mj_step(self.mj_model, self.data)
+        self._q_target = q_cmd.copy()
+        self._show()
+
+    def read(self) -> tuple[np.ndarray, pin.SE3]:
+        q = self.joints.qpos(self.data)
+        rotation = self.data.site_xmat[self.site_id].reshape(3, 3).copy()
+        return q, pin.SE3(rotation, self.data.site_xpos[self.site_id].copy())
+
+    def reset(self, q: np.ndarray) -> None:
+        q = self.model.check_q(q)
+        self.joints.set_qpos(self.data, q)
+        self.data.qvel[:] = 0.0
+        self.joints.set_ctrl(self.data, q)
+        self._q_target = q.copy()
+        mujoco.mj_forward(self.mj_model, self.data)
+        self._show()
+
+    def close(self) -> None:
+        """Close the viewer and finish the video."""
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+        if self._video is not None:
+            self._video.close()
+            self._video = None
+
+    def _show(self) -> None:
+        if self._viewer is not None:
+            self._viewer.sync()
+        if self._video is not None:
+            self._video.add(self.data)
+
+
+def _all_position_targets(mj_model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """Targets holding every joint-driven actuator at its joint's current position."""
+    joints = mj_model.actuator_trnid[:, 0]
+    return data.qpos[mj_model.jnt_qposadr[joints]].copy()
+
+
+def _open_viewer(mj_model: mujoco.MjModel, data: mujoco.MjData):  # noqa: ANN202 - mujoco.viewer.Handle
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise RuntimeError(
+            "the MuJoCo viewer needs a display (DISPLAY/WAYLAND_DISPLAY is not set); use --video"
+        )
+    import mujoco.viewer
+
+    return mujoco.viewer.launch_passive(mj_model, data)
+
+
+class _VideoWriter:
+    """Offscreen MP4 of the simulation, at most ``fps`` frames per second of simulated time (320×240 frames of
+    the arm from the front-left, shadows off)."""
+
+    def __init__(self, mj_model: mujoco.MjModel, path: str | Path, rate: float, fps: float = 30.0) -> None:
+        import imageio.v2 as imageio
+
+        self.renderer = mujoco.Renderer(mj_model, height=480, width=640)
+        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        self.camera = mujoco.MjvCamera()
+        self.camera.lookat[:] = (0.6, 0.6, 0.2)
+        self.camera.distance, self.camera.azimuth, self.camera.elevation = 2.6, -150.0, -25.0
+        self.every = max(1, round(rate / fps))
+        self.writer = imageio.get_writer(str(path), fps=rate / self.every, macro_block_size=8)
+        self.count = 0
+
+    def add(self, data: mujoco.MjData) -> None:
+        if self.count % self.every == 0:
+            self.renderer.update_scene(data, self.camera)
+            self.writer.append_data(self.renderer.render())
+        self.count += 1
+
+    def close(self) -> None:
+        self.writer.close()
+        self.renderer.close()
