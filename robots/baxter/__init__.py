@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from robots.baxter import dh
 from robots.baxter.limits import ARM_JOINTS, LIMIT_SETS, JointLimit, limit_set, limit_vectors
 from robots.baxter.mujoco_map import JointMap
 from taskctl.model import RobotModel
@@ -119,6 +120,7 @@ __all__ = [
     "JointLimit",
     "JointMap",
     "arm_sides",
+    "dh",
     "joint_names",
     "limit_set",
     "limit_vectors",
