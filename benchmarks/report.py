@@ -1,0 +1,171 @@
+"""The benchmark report: one result per (scenario, solver), written as JSON and as Markdown tables.
+
+JSON: ``{"results": [{"scenario", "solver", <metric keys>…, "note"}], "meta": {…}}`` with metric keys in SI
+units named by their unit (``pos_err_max_m``, ``tick_median_us``, …; see ``benchmarks.runner``). Markdown:
+one table for the tracking scenarios and one for ``random-reach``, in display units (mm, mrad, ms, µs); the
+best value of each scenario's position-error columns is in bold.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+Value = float | int | str | None
+
+
+@dataclass
+class CaseResult:
+    """The outcome of one (scenario, solver) job.
+
+    Attributes:
+        scenario, solver: names.
+        metrics: metric key → value (SI units, None where undefined); empty for a skipped case.
+        series: time series for the plots (``t``, ``pos_err``, ``ori_err`` for tracking runs; ``converge_s``
+            and ``final_pos_err`` for random-reach), lists of floats.
+        note: why the case was skipped, or a remark for the report.
+    """
+
+    scenario: str
+    solver: str
+    metrics: dict[str, Value] = field(default_factory=dict)
+    series: dict[str, list[float]] = field(default_factory=dict, repr=False)
+    note: str = ""
+
+    @property
+    def skipped(self) -> bool:
+        """True when the case did not run (its note says why)."""
+        return not self.metrics
+
+    def record(self) -> dict[str, Value]:
+        """The flat JSON record of this result."""
+        return {"scenario": self.scenario, "solver": self.solver, **self.metrics, "note": self.note}
+
+
+@dataclass(frozen=True)
+class Column:
+    """A report column: header, metric key, scale to display units, decimals; ``best`` marks the minimum."""
+
+    header: str
+    key: str
+    scale: float = 1.0
+    digits: int = 2
+    best: bool = False
+
+    def cell(self, metrics: dict[str, Value], is_best: bool) -> str:
+        """The formatted cell ("–" when the value is missing)."""
+        value = metrics.get(self.key)
+        if value is None or (isinstance(value, float) and math.isnan(value)):
+            return "–"
+        if isinstance(value, str):
+            return value
+        text = f"{value * self.scale:.{self.digits}f}" if isinstance(value, float) else str(value)
+        return f"**{text}**" if is_best else text
+
+
+TRACKING_COLUMNS = (
+    Column("pos max [mm]", "pos_err_max_m", 1e3, best=True),
+    Column("pos RMS [mm]", "pos_err_rms_m", 1e3, best=True),
+    Column("onset [mm]", "pos_err_onset_m", 1e3),
+    Column("ori max [mrad]", "ori_err_max_rad", 1e3, best=True),
+    Column("ori RMS [mrad]", "ori_err_rms_rad", 1e3, best=True),
+    Column("lag [ms]", "lag_s", 1e3, 0),
+    Column("q viol.", "pos_limit_violations"),
+    Column("q̇ viol.", "vel_limit_violations"),
+    Column("worst q excess [mrad]", "pos_limit_excess_rad", 1e3, 3),
+    Column("jerk RMS [rad/s³]", "jerk_rms_rad_s3", 1.0, 0),
+    Column("fail.", "failures"),
+    Column("fallb.", "fallbacks"),
+    Column("tick med [µs]", "tick_median_us", 1.0, 0),
+    Column("tick p99 [µs]", "tick_p99_us", 1.0, 0),
+)
+
+REACH_COLUMNS = (
+    Column("success [%]", "success_rate", 100.0, 1),
+    Column("converge med [ms]", "converge_median_ms", 1.0, 2),
+    Column("converge med [s sim]", "converge_median_s", 1.0, 2),
+    Column("final err med [mm]", "final_pos_err_median_m", 1e3, 3),
+    Column("q viol.", "pos_limit_violations"),
+    Column("q̇ viol.", "vel_limit_violations"),
+    Column("fail.", "failures"),
+    Column("tick med [µs]", "tick_median_us", 1.0, 0),
+    Column("tick p99 [µs]", "tick_p99_us", 1.0, 0),
+)
+
+
+def markdown(results: Sequence[CaseResult], reach_scenario: str = "random-reach") -> str:
+    """The report as Markdown: tracking table, reach table, then the notes of skipped cases."""
+    tracking = [r for r in results if r.scenario != reach_scenario and not r.skipped]
+    reach = [r for r in results if r.scenario == reach_scenario and not r.skipped]
+    parts = []
+    if tracking:
+        parts.append(
+            _table(tracking, TRACKING_COLUMNS, lambda r: [r.scenario, r.solver], ["scenario", "solver"])
+        )
+    if reach:
+        parts.append(f"{reach_scenario}\n\n" + _table(reach, REACH_COLUMNS, lambda r: [r.solver], ["solver"]))
+    notes = [f"- {r.scenario} × {r.solver}: {r.note}" for r in results if r.note]
+    if notes:
+        parts.append("Notes:\n\n" + "\n".join(notes))
+    return "\n\n".join(parts) + "\n"
+
+
+def _table(
+    results: Sequence[CaseResult],
+    columns: Sequence[Column],
+    label: Callable[[CaseResult], list[str]],
+    label_headers: list[str],
+) -> str:
+    best = _best_values(results, columns)
+    header = "| " + " | ".join(label_headers + [c.header for c in columns]) + " |"
+    rule = "|" + "|".join(["---"] * len(label_headers) + ["---:"] * len(columns)) + "|"
+    rows = []
+    for r in results:
+        cells = [
+            c.cell(r.metrics, c.best and r.metrics.get(c.key) == best.get((r.scenario, c.key)))
+            for c in columns
+        ]
+        rows.append("| " + " | ".join(label(r) + cells) + " |")
+    return "\n".join([header, rule, *rows])
+
+
+def _best_values(results: Sequence[CaseResult], columns: Sequence[Column]) -> dict[tuple[str, str], Value]:
+    """Per (scenario, key) the smallest value among the results, for the ``best`` columns."""
+    best: dict[tuple[str, str], Value] = {}
+    for column in (c for c in columns if c.best):
+        for r in results:
+            value = r.metrics.get(column.key)
+            if isinstance(value, int | float):
+                current = best.get((r.scenario, column.key))
+                if current is None or value < current:
+                    best[(r.scenario, column.key)] = value
+    return best
+
+
+def to_json(results: Sequence[CaseResult], meta: dict[str, Value]) -> str:
+    """The JSON document (see the module docstring); non-finite floats become null."""
+    records = [{k: _finite(v) for k, v in r.record().items()} for r in results]
+    return json.dumps({"results": records, "meta": meta}, indent=2)
+
+
+def write(
+    results: Sequence[CaseResult], meta: dict[str, Value], out_dir: Path | None, json_path: Path | None
+) -> str:
+    """Write ``out_dir/report.md`` (and ``out_dir/results.json``) and ``json_path`` when given; returns the
+    Markdown text."""
+    text = markdown(results)
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "report.md").write_text(text)
+        (out_dir / "results.json").write_text(to_json(results, meta))
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(to_json(results, meta))
+    return text
+
+
+def _finite(value: Value) -> Value:
+    return None if isinstance(value, float) and not math.isfinite(value) else value
