@@ -1,0 +1,31 @@
+"""Closed-form solver plug-ins working on the same stacks as the HQP, and the solver registry.
+
+``make(name, stack, **options)`` builds any solver of the project by name (``names()`` lists them,
+``describe()`` describes them): ``hqp`` (+ ``-proxqp``, ``-osqp``), the iCAT variants, ``analytic6``,
+``jtranspose`` and the ``weighter`` fallback chain.
+"""
+
+from taskctl.solvers.analytic import Analytic6Dof
+from taskctl.solvers.base import ClosedFormSolver
+from taskctl.solvers.icat import ICAT, icat_level
+from taskctl.solvers.jtranspose import JacobianTranspose
+from taskctl.solvers.registry import DEFAULT_CHAIN, describe, make, names
+from taskctl.solvers.regpinv import damped_pinv, regularized_pinv
+from taskctl.solvers.variants import icat_variant
+from taskctl.solvers.weighter import Weighter
+
+__all__ = [
+    "DEFAULT_CHAIN",
+    "ICAT",
+    "Analytic6Dof",
+    "ClosedFormSolver",
+    "JacobianTranspose",
+    "Weighter",
+    "damped_pinv",
+    "describe",
+    "icat_level",
+    "icat_variant",
+    "make",
+    "names",
+    "regularized_pinv",
+]

@@ -1,0 +1,65 @@
+"""Analytic 6-dof IK: the 7-dof arm with its elbow roll ``e0`` locked, inverted by a damped SVD (sofar §3.13).
+
+The 6×6 Jacobian is the real arm's pose-task Jacobian at the current ``q`` with the locked joint's column
+removed (not a separate 6-dof DH model with wrong offsets, B13), so the locked joint may sit anywhere. It is
+inverted with the bell-damped SVD ``V·diag(σ / (σ² + p(σ)²))·Uᵀ``, ``p(σ) = exp(−β σ²)`` (2020 HEAD:
+β = −ln 0.5 / 1e−5, half damping at σ ≈ 3.2e−3) and applied to the pose task's desired twist (its own law,
+e.g. ``v_ref + K·e``). The locked joint's velocity is 0; the command is clamped to the stack's hard bounds.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from taskctl.solvers.base import ClosedFormSolver, pose_rows, pose_tasks
+from taskctl.solvers.regpinv import damped_pinv
+from taskctl.stack import Stack
+from taskctl.task import State
+
+#: β of the 2020 analytic IK (HEAD): p = ½ at σ = √1e−5 ≈ 3.2e−3, σ a singular value of the Jacobian.
+BETA_ANALYTIC = -math.log(0.5) / 1e-5
+
+
+class Analytic6Dof(ClosedFormSolver):
+    """Damped inverse of the 6×6 Jacobian with one joint locked (module docstring).
+
+    Args:
+        stack: hard limits and the (single) pose-tracking task.
+        locked_joint: name of the locked joint (2020: joint 3 = ``left_e0``).
+        task: name of the pose-tracking task (default: the stack's only task that names a frame).
+        beta: bell constant of the damping [1/σ²], > 0.
+    """
+
+    name = "analytic6"
+
+    def __init__(
+        self,
+        stack: Stack,
+        *,
+        locked_joint: str = "left_e0",
+        task: str | None = None,
+        beta: float = BETA_ANALYTIC,
+    ) -> None:
+        super().__init__(stack)
+        tasks = pose_tasks(stack, task)
+        if len(tasks) != 1:
+            raise ValueError(f"analytic6 follows one pose task, the stack has {[t.name for t in tasks]}")
+        if not (np.isfinite(beta) and beta > 0):
+            raise ValueError(f"beta must be positive and finite, got {beta}")
+        self.task, self.locked_joint, self.beta = tasks[0], locked_joint, float(beta)
+
+    def command(self, state: State) -> np.ndarray:
+        """The damped 6-dof solution with 0 on the locked joint [rad/s]."""
+        names = state.model.joint_names
+        if self.locked_joint not in names:
+            raise ValueError(f"locked joint {self.locked_joint!r} is not a joint of {names}")
+        rows = pose_rows(self.task, state)
+        free = np.array([name != self.locked_joint for name in names])
+        J6 = rows.A[:, free]
+        if J6.shape != (6, 6):
+            raise ValueError(f"analytic6 needs 6×6 once {self.locked_joint} is locked, got {J6.shape}")
+        qdot = np.zeros(len(names))
+        qdot[free] = damped_pinv(J6, self.beta) @ rows.reference
+        return qdot
