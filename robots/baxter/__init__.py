@@ -6,6 +6,11 @@ effectors are the URDF ``left_gripper`` / ``right_gripper`` frames (a body and a
 
 from __future__ import annotations
 
+import os
+
+if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    os.environ.setdefault("MUJOCO_GL", "egl")  # headless machine: offscreen EGL, read when mujoco is imported
+
 import tempfile
 import xml.etree.ElementTree as ET
 from functools import lru_cache

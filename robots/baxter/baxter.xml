@@ -28,6 +28,8 @@
   </visual>
 
   <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.65 0.8" rgb2="0.95 0.95 0.97" width="256"
+             height="256"/>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.8" rgb2="0.7 0.7 0.68" width="512"
              height="512"/>
     <material name="floor" texture="grid" texrepeat="8 8" reflectance="0.05"/>
@@ -60,7 +62,7 @@
     <light name="fill" pos="-1.5 1.5 2.5" dir="0.45 -0.45 -0.75" diffuse="0.35 0.35 0.35"/>
     <geom name="floor" type="plane" size="4 4 0.05" pos="0 0 -0.93" material="floor" contype="0" conaffinity="1"
           group="0"/>
-    <camera name="front" pos="2.9 -1.6 0.9" xyaxes="0.48 0.88 0 -0.2 0.11 0.97"/>
+    <camera name="front" pos="3.0 -1.3 0.75" xyaxes="0.397 0.918 0 -0.173 0.075 0.982"/>
     <body name="torso">
       <inertial mass="35.336455" pos="0 0 0" fullinertia="1.849155 1.662671 0.802239 -0.000354 -0.154188 0.003292"/>
       <geom class="black" type="box" size="0.15 0.165 0.33" pos="-0.075 0 0.29"/>
@@ -69,7 +71,7 @@
       <geom class="black" type="cylinder" size="0.085 0.005" pos="0.06 0 0.82653"/>
       <body name="head" pos="0.06 0 0.686">
         <inertial mass="0.547767" pos="0 0 0" fullinertia="0.004641 0.003295 0.003415 0.000159 0.000242 -0.001324"/>
-        <geom class="black" type="sphere" size="0.07" pos="0.03 0 0.03"/>
+        <geom class="black" type="sphere" size="0.075" pos="0.02 0 0.06"/>
         <body name="screen" pos="0.1227 0 0" quat="0.453098527186 0.542864370414 0.542864370411 0.453098527183">
           <inertial mass="0.440171" pos="0 0 0" fullinertia="0.004006 0.0028 0.001509 0.00023 2e-06 2.9e-05"/>
           <geom class="screen" type="box" size="0.109 0.08 0.012" pos="0 -0.016 0" quat="0.991444861374 0.13052619222 0 0"/>
