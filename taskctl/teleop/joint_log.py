@@ -54,7 +54,7 @@ class LogRow:
         t: tick time [s] since the session started.
         state: the session state (``running``, ``paused``, ``idle``).
         status: ``ok``, or why the command was not a normal solve (``failed: …``, ``stalled``, ``held``).
-        tick_us: compute time of the tick [µs].
+        tick_us: compute time of the command (source + tracker) [µs].
         q_cmd, qdot_cmd: commanded joint positions [rad] and velocities [rad/s].
         q_sim: joint positions read back from the sink [rad].
         ref_pose, ref_twist: the reference tracked at this tick (base frame).

@@ -221,43 +221,46 @@ class Session:
     # -- the loop -------------------------------------------------------------------------------------------
 
     def tick(self, t: float) -> bool:
-        """One control tick at time ``t`` [s] (non-decreasing); returns False once the session has exited."""
+        """One control tick at time ``t`` [s] (non-decreasing); returns False once the session has exited.
+
+        Reads the sink, computes the command (the logged ``tick_us`` times this part: source + tracker) and
+        applies it. The tracker integrates from the last commanded configuration, as a position-controlled
+        robot's controller does; errors are logged against the pose read back from the sink.
+        """
         with self._lock:
             if self.state is SessionState.EXITED:
                 self._close()
                 return False
-            began = time.perf_counter()
             dt = 0.0 if self._t_last is None else max(0.0, t - self._t_last)
             self._t_last = self._t = t
             q, ee = self.sink.read()
-            command = (
-                self._running_command(q, dt) if self.state is SessionState.RUNNING else self._hold("held")
-            )
-            self.sink.apply(command.q, command.qdot, t)
+            began = time.perf_counter()
+            running = self.state is SessionState.RUNNING
+            command = self._running_command(dt) if running else self._hold("held")
             tick_us = (time.perf_counter() - began) * 1e6
+            self.sink.apply(command.q, command.qdot, t)
             self._q_hold = command.q
             if self.log is not None:
                 ref = self._last_ref
                 ref_pose, twist = (ee, np.zeros(6)) if ref is None else (ref.pose, ref.twist)
-                self.log.write(
-                    LogRow(
-                        t,
-                        self.state.value,
-                        command.status,
-                        tick_us,
-                        command.q,
-                        command.qdot,
-                        q,
-                        ref_pose,
-                        twist,
-                        ee,
-                    )
+                row = LogRow(
+                    t,
+                    self.state.value,
+                    command.status,
+                    tick_us,
+                    command.q,
+                    command.qdot,
+                    q,
+                    ref_pose,
+                    twist,
+                    ee,
                 )
+                self.log.write(row)
             if self.exit_when_done and self._source_t >= self._source.duration:
                 self.command("exit")
             return True
 
-    def _running_command(self, q: np.ndarray, dt: float) -> Command:
+    def _running_command(self, dt: float) -> Command:
         if self._fresh:  # the first tick after a start from idle tracks the source at time 0
             self._fresh = False
         else:

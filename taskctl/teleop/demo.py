@@ -1,0 +1,65 @@
+"""``taskctl demo [--out DIR] [--video] [--solver NAME] [--kinematic]``: the 2020 half-circle test on the
+MuJoCo Baxter: the left gripper swept 1.2 rad about joint s0's axis at 0.3 rad/s from the zero pose, tracked
+by the standard stack. Writes ``log.csv``, the figures of ``taskctl log plot``, ``summary.json`` (the keys of
+``taskctl track``) and, with ``--video``, ``demo.mp4``.
+
+The default limit set is the 2020 system's (``sofar``): at q = 0 Baxter's elbow e1 sits 0.05 rad above its
+URDF lower limit, inside the stack's 0.1 rad joint-limit margin, so with ``--limits urdf`` the top-priority
+limit task bends the elbow and the stretched arm falls short of the circle by ≈ 1 mm (reported, not hidden).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering for --video; must precede importing mujoco
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from robots import baxter  # noqa: E402
+from taskctl.teleop.joint_log import read_joint_log  # noqa: E402
+from taskctl.teleop.logplot import plot_log  # noqa: E402
+from taskctl.teleop.sources import HalfCircle  # noqa: E402
+from taskctl.teleop.track import add_common_arguments, format_summary, run_headless, write_summary  # noqa: E402
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
+    parser.add_argument("--video", action="store_true", help="also render demo.mp4 (offscreen)")
+    add_common_arguments(parser)
+    parser.add_argument(
+        "--limits", default="sofar", choices=sorted(baxter.LIMIT_SETS), help="joint limit set"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    model = baxter.load(limits=args.limits)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    mode = "kinematic" if args.kinematic else "physics"
+    print(f"half-circle on the MuJoCo Baxter ({mode}, solver {args.solver}, limits {args.limits})")
+    try:
+        result = run_headless(
+            model,
+            lambda q0: HalfCircle.from_model(model, q0),
+            solver=args.solver,
+            q0=np.zeros(model.nq),
+            log_path=out / "log.csv",
+            kinematic=args.kinematic,
+            video=out / "demo.mp4" if args.video else None,
+        )
+    except (ValueError, KeyError) as exc:
+        print(f"taskctl demo: error: {exc}", file=sys.stderr)
+        return 2
+    write_summary(result.summary, out / "summary.json")
+    plots = plot_log(read_joint_log(result.log_path), out, args.limits)
+    print(format_summary(result))
+    print("summary          ", out / "summary.json")
+    print("figures          ", ", ".join(str(p) for p in plots))
+    if args.video:
+        print("video            ", out / "demo.mp4")
+    return 0

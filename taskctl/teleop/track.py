@@ -1,0 +1,131 @@
+"""``taskctl track REF.csv --solver NAME [--q0 Q1,…,Q7] [--kinematic] --out LOG.csv --json SUMMARY.json``:
+track a reference headless on the MuJoCo Baxter and write the joint log and the summary
+(``taskctl.metrics`` keys). Also the headless runner shared with ``taskctl demo``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from robots import baxter
+from taskctl.model import RobotModel
+from taskctl.reference import ReferenceSource
+from taskctl.sim import MujocoSim
+from taskctl.teleop.joint_log import JointLogWriter, read_joint_log
+from taskctl.teleop.loop import LoopStats, RateLoop
+from taskctl.teleop.session import Session
+from taskctl.teleop.sources import SourceError, Trajectory
+from taskctl.teleop.tracker import StackTracker
+
+RATE_HZ = 100.0
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A headless run: its summary (``taskctl.metrics`` keys), loop statistics and joint log path."""
+
+    summary: dict[str, float | int | None]
+    stats: LoopStats
+    log_path: Path
+
+
+def run_headless(
+    model: RobotModel,
+    make_source: Callable[[np.ndarray], ReferenceSource],
+    *,
+    solver: str,
+    q0: np.ndarray,
+    log_path: Path,
+    kinematic: bool = False,
+    video: Path | None = None,
+    rate: float = RATE_HZ,
+) -> RunResult:
+    """Play a finite source to its end on the MuJoCo Baxter (virtual clock at ``rate`` Hz), from ``q0`` [rad].
+    Every error in the summary is measured on the simulated robot."""
+    sim = MujocoSim(model, baxter.mujoco_model(), period=1.0 / rate, kinematic=kinematic, video=video)
+    tracker = StackTracker(model, solver, period=1.0 / rate)
+    with JointLogWriter(log_path, model.joint_names) as log:
+        session = Session(model, tracker, sim, make_source, q0, log=log, exit_when_done=True)
+        session.command("start")
+        stats = RateLoop(rate, realtime=False).run(session.tick)
+    sim.close()
+    summary = read_joint_log(log_path).summary(model.q_min, model.q_max, model.v_max)
+    return RunResult(summary, stats, log_path)
+
+
+def parse_q(text: str, model: RobotModel) -> np.ndarray:
+    """A configuration from ``"q1,…,qn"`` [rad]; ``ValueError`` if malformed or outside the limits."""
+    q = model.check_q(np.array([float(v) for v in text.replace(" ", "").split(",")]))
+    if np.any(q < model.q_min) or np.any(q > model.q_max):
+        raise ValueError(f"q0 outside the joint limits of {model.name}: {q.tolist()}")
+    return q
+
+
+def add_common_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options shared by demo, track and teleop: solver, limit set, kinematic mode."""
+    parser.add_argument("--solver", default="hqp", help="solver of the registry (taskctl solvers)")
+    parser.add_argument(
+        "--kinematic", action="store_true", help="write q directly instead of simulating physics"
+    )
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("reference", type=Path, help="reference CSV t,x,y,z,qw,qx,qy,qz (left_gripper, base)")
+    add_common_arguments(parser)
+    parser.add_argument("--q0", default=None, help="start configuration Q1,…,Q7 [rad] (default: neutral)")
+    parser.add_argument("--limits", default="urdf", choices=sorted(baxter.LIMIT_SETS), help="joint limit set")
+    parser.add_argument("--out", type=Path, required=True, help="joint log CSV to write")
+    parser.add_argument("--json", type=Path, required=True, help="summary JSON to write")
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        model = baxter.load(limits=args.limits)
+        q0 = baxter.neutral() if args.q0 is None else parse_q(args.q0, model)
+        source = Trajectory.from_csv(args.reference)
+        result = run_headless(
+            model, lambda _: source, solver=args.solver, q0=q0, log_path=args.out, kinematic=args.kinematic
+        )
+    except (SourceError, ValueError, KeyError, OSError) as exc:
+        print(f"taskctl track: error: {exc}", file=sys.stderr)
+        return 2
+    write_summary(result.summary, args.json)
+    print(format_summary(result))
+    return 0
+
+
+def write_summary(summary: dict[str, float | int | None], path: Path) -> None:
+    """Write the summary as JSON (parents created)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(summary, indent=2) + "\n")
+
+
+def format_summary(result: RunResult) -> str:
+    """A short human-readable table of a run."""
+    s = result.summary
+
+    def mm(key: str) -> str:
+        return "n/a" if s[key] is None else f"{s[key] * 1e3:8.4f} mm"
+
+    def mrad(key: str) -> str:
+        return "n/a" if s[key] is None else f"{s[key] * 1e3:8.4f} mrad"
+
+    return "\n".join(
+        [
+            f"position error     max {mm('pos_err_max_m')}   rms {mm('pos_err_rms_m')}   steady max "
+            f"{mm('pos_err_steady_max_m')}",
+            f"orientation error  max {mrad('ori_err_max_rad')} rms {mrad('ori_err_rms_rad')} steady max "
+            f"{mrad('ori_err_steady_max_rad')}",
+            f"limit violations   position {s['pos_limit_violations']}   velocity "
+            f"{s['vel_limit_violations']}   failed solves {s['failures']}",
+            f"tick time          median {s['tick_median_us']:.0f} µs   p99 {s['tick_p99_us']:.0f} µs   "
+            f"over budget {result.stats.budget_misses}/{result.stats.ticks}",
+            f"log                {result.log_path}",
+        ]
+    )
