@@ -23,8 +23,8 @@ def approach_bounds(
     interval they allow motion toward its edges, outside it they push back toward it [rad/s].
     """
     rate = gain / dt
-    lower = np.clip(rate * (q_lo - q), -v_max, v_max)
-    upper = np.clip(rate * (q_hi - q), -v_max, v_max)
+    lower = np.minimum(np.maximum(rate * (q_lo - q), -v_max), v_max)
+    upper = np.maximum(np.minimum(rate * (q_hi - q), v_max), -v_max)
     return lower, upper
 
 
@@ -104,8 +104,12 @@ class JointLimitTask(Task):
         if np.any(q_lo >= q_hi):
             raise ValueError(f"margin {self.margin} rad leaves no safe interval for a joint of {model.name}")
         lower, upper = approach_bounds(q, q_lo, q_hi, self.gain, state.dt, model.v_max)
-        reference = np.clip(self.gain / state.dt * (np.clip(q, q_lo, q_hi) - q), -model.v_max, model.v_max)
+        eye = np.eye(model.nq)
+        if (q >= q_lo).all() and (q <= q_hi).all():
+            zeros = np.zeros(model.nq)
+            return Rows(eye, lower, upper, zeros, zeros, jacobian=eye)
+        # In a band the bound that pushes back (upper < 0 or lower > 0) is the reference rate.
+        reference = np.minimum(upper, 0.0) + np.maximum(lower, 0.0)
         depth = np.clip(np.maximum(q - q_hi, q_lo - q) / self.margin, 0.0, 1.0)
         activation = 0.5 - 0.5 * np.cos(np.pi * depth)
-        eye = np.eye(model.nq)
         return Rows(eye, lower, upper, activation, reference, jacobian=eye)

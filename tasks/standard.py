@@ -23,7 +23,7 @@ def standard_stack(
     min_velocity_weight: float = 1e-2,
     margin: float = 0.1,
     limit_gain: float = 0.5,
-    damping: float | Sequence[float] = (1e-6, 1e-4, 1e-6),
+    damping: float | Sequence[float] = 1e-6,
 ) -> Stack:
     """Hard position and velocity limits; level 0 ``JointLimitTask``; level 1 ``FramePose`` of each frame;
     level 2 ``Posture`` (toward ``q_posture``, default ``model.neutral()``) + ``MinJointVelocity``.
