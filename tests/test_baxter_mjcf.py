@@ -237,3 +237,12 @@ def test_servos_track_a_100_hz_joint_trajectory_to_about_a_millimetre() -> None:
     steady = np.array(errors[100:])
     assert steady.max() < 2e-3
     assert np.sqrt(np.mean(steady**2)) < 1.2e-3
+
+
+def test_joint_map_requires_position_servos() -> None:
+    motor = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><body><joint name="j"/><geom size="0.1"/></body></worldbody>'
+        '<actuator><motor joint="j"/></actuator></mujoco>'
+    )
+    with pytest.raises(ValueError, match="not a position servo"):
+        JointMap(motor, ["j"])

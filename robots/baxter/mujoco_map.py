@@ -87,8 +87,20 @@ def _joint_id(mj_model: mujoco.MjModel, name: str) -> int:
 
 
 def _actuator_of(mj_model: mujoco.MjModel, joint_id: int) -> int:
+    """The one position servo (``kp·(ctrl − q) − kv·q̇``) driving ``joint_id``; ``ValueError`` otherwise."""
+    name = mj_model.joint(joint_id).name
     on_joint = mj_model.actuator_trntype == mujoco.mjtTrn.mjTRN_JOINT
     found = np.flatnonzero(on_joint & (mj_model.actuator_trnid[:, 0] == joint_id))
     if found.size != 1:
-        raise ValueError(f"joint {mj_model.joint(joint_id).name!r} has {found.size} actuators, expected 1")
-    return int(found[0])
+        raise ValueError(f"joint {name!r} has {found.size} actuators, expected 1")
+    actuator = int(found[0])
+    kp = mj_model.actuator_gainprm[actuator, 0]
+    servo = (
+        mj_model.actuator_gaintype[actuator] == mujoco.mjtGain.mjGAIN_FIXED
+        and mj_model.actuator_biastype[actuator] == mujoco.mjtBias.mjBIAS_AFFINE
+        and kp > 0
+        and mj_model.actuator_biasprm[actuator, 1] == -kp
+    )
+    if not servo:
+        raise ValueError(f"the actuator of joint {name!r} is not a position servo")
+    return actuator
