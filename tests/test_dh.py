@@ -11,6 +11,7 @@ from hypothesis.extra.numpy import arrays
 
 import robots.baxter as baxter
 from robots.baxter import dh
+from taskctl import RobotModel
 
 R_0E_AT_ZERO = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
 URDF_L2 = 0.102 + 0.26242
@@ -79,38 +80,51 @@ def test_dh_base_is_the_left_s0_joint_frame_at_zero() -> None:
     np.testing.assert_allclose(dh.DH_EE_IN_GRIPPER.translation, [0, 0, -0.018925], atol=1e-12)
 
 
-def _dh_against_mjcf(count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _dh_against_mjcf(dh_robot: RobotModel, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per random q: DH-vs-MJCF end-effector position error [m], angle [rad] and max Jacobian difference."""
     robot = baxter.load("left")
     positions, angles, jacobians = [], [], []
     for q in np.random.default_rng(11).uniform(robot.q_min, robot.q_max, size=(count, 7)):
         robot.update(q)
-        ee = robot.frame_pose("left_gripper") * dh.DH_EE_IN_GRIPPER
-        ours = dh.to_world(dh.fk(q))
+        dh_robot.update(q)
+        gripper = robot.frame_pose("left_gripper")
+        ee = gripper * dh.DH_EE_IN_GRIPPER
+        ours = dh.to_world(dh_robot.frame_pose(dh.EE_FRAME))
         gripper_jacobian = robot.frame_jacobian("left_gripper")
-        offset = ee.translation - robot.frame_pose("left_gripper").translation
         ee_jacobian = gripper_jacobian.copy()
-        ee_jacobian[:3] -= pin.skew(offset) @ gripper_jacobian[3:]
+        ee_jacobian[:3] -= pin.skew(ee.translation - gripper.translation) @ gripper_jacobian[3:]
         positions.append(np.linalg.norm(ours.translation - ee.translation))
         angles.append(np.linalg.norm(pin.log3(ours.rotation.T @ ee.rotation)))
-        jacobians.append(np.abs(dh.jacobian_to_world(dh.jacobian(q)) - ee_jacobian).max())
+        jacobians.append(
+            np.abs(dh.jacobian_to_world(dh_robot.frame_jacobian(dh.EE_FRAME)) - ee_jacobian).max()
+        )
     return np.array(positions), np.array(angles), np.array(jacobians)
 
 
 def test_dh_agrees_with_the_mjcf_up_to_the_upper_arm_length_difference() -> None:
     """Williams' L2 is 7e-5 m shorter than the URDF's: a constant-length position offset, no angle error."""
-    positions, angles, jacobians = _dh_against_mjcf(200)
+    positions, angles, jacobians = _dh_against_mjcf(dh.robot_model(), 200)
     np.testing.assert_allclose(positions, URDF_L2 - dh.LINK_LENGTHS[2], atol=1e-9)
     assert angles.max() <= 1e-9
     assert jacobians.max() <= 1e-4
 
 
-def test_dh_with_the_urdf_upper_arm_length_matches_the_mjcf_exactly(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_dh_with_the_urdf_upper_arm_length_matches_the_mjcf_exactly() -> None:
     table = dh.DH_TABLE.copy()
     table[2, 2] = URDF_L2
-    monkeypatch.setattr(dh, "DH_TABLE", table)
-    positions, angles, jacobians = _dh_against_mjcf(200)
+    positions, angles, jacobians = _dh_against_mjcf(dh.robot_model(table=table), 200)
     assert positions.max() <= 1e-9 and angles.max() <= 1e-9 and jacobians.max() <= 1e-9
+
+
+def test_fk_and_jacobian_are_those_of_the_dh_robot_model() -> None:
+    robot = dh.robot_model("urdf")
+    assert robot.joint_names == baxter.joint_names("left") and robot.end_effectors == (dh.EE_FRAME,)
+    np.testing.assert_array_equal(robot.v_max, baxter.load("left").v_max)
+    q = np.linspace(-1.0, 1.0, 7)
+    robot.update(q)
+    assert dh.fk(q).isApprox(robot.frame_pose(dh.EE_FRAME), 1e-15)
+    np.testing.assert_array_equal(dh.jacobian(q), robot.frame_jacobian(dh.EE_FRAME))
+    assert dh.robot_model().q_min[3] == -0.3  # the 2020 system's limits by default
 
 
 @settings(max_examples=25, deadline=None)
@@ -128,7 +142,7 @@ def test_world_conversions_are_inverse(q: np.ndarray) -> None:
 
 @pytest.mark.parametrize("q", [np.zeros(6), np.r_[np.zeros(6), np.nan], np.zeros((1, 7))], ids=str)
 def test_bad_configurations_raise(q: np.ndarray) -> None:
-    with pytest.raises(ValueError, match="finite"):
+    with pytest.raises(ValueError, match="q must"):
         dh.fk(q)
-    with pytest.raises(ValueError, match="finite"):
+    with pytest.raises(ValueError, match="q must"):
         dh.jacobian(q)
