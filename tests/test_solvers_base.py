@@ -1,0 +1,90 @@
+"""Shared solver plumbing: state checks, clamping, pose-task lookup and failure handling."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from solver_cases import TASK, FixedRows, arm_stack, make_state
+
+from taskctl.solution import Status
+from taskctl.solvers.base import ClosedFormSolver, check_state, clamp, pose_rows, pose_tasks
+from taskctl.stack import Stack
+from taskctl.task import State
+from tasks import FramePose, MinJointVelocity
+
+
+class Constant(ClosedFormSolver):
+    """Returns a given command, or raises."""
+
+    name = "constant"
+
+    def __init__(self, stack: Stack, qdot: np.ndarray | Exception) -> None:
+        super().__init__(stack)
+        self.qdot = qdot
+
+    def command(self, state: State) -> np.ndarray:
+        if isinstance(self.qdot, Exception):
+            raise self.qdot
+        return self.qdot
+
+
+def test_check_state_rejects_bad_states() -> None:
+    model, q0, _ = arm_stack()
+    check_state(make_state(model, q0))
+    for q, qdot_prev, dt in [
+        (q0[:6], np.zeros(7), 0.01),
+        (q0, np.full(7, np.inf), 0.01),
+        (q0, np.zeros(7), -1.0),
+    ]:
+        with pytest.raises(ValueError):
+            check_state(State(model, q, qdot_prev, dt))
+
+
+def test_clamp_into_the_box() -> None:
+    np.testing.assert_array_equal(clamp(np.array([2.0, -2.0, 0.1]), -np.ones(3), np.ones(3)), [1, -1, 0.1])
+
+
+@pytest.mark.parametrize(
+    ("command", "message"),
+    [
+        (np.full(7, np.nan), "non-finite command"),
+        (np.linalg.LinAlgError("SVD did not converge"), "LinAlgError: SVD did not converge"),
+        (KeyError("frame"), "KeyError"),
+    ],
+)
+def test_errors_become_failed_solutions(command, message: str) -> None:
+    model, q0, stack = arm_stack()
+    solution = Constant(stack, command).solve(make_state(model, q0))
+    assert solution.status is Status.FAILED and message in solution.message
+    np.testing.assert_array_equal(solution.qdot, np.zeros(7))
+
+
+def test_commands_are_clamped_to_the_stack_bounds() -> None:
+    model, q0, stack = arm_stack()
+    state = make_state(model, q0)
+    lower, upper = stack.bounds(state)
+    solution = Constant(stack, np.full(7, 100.0)).solve(state)
+    assert solution.ok
+    np.testing.assert_array_equal(solution.qdot, upper)
+
+
+def test_pose_tasks_by_frame_or_name() -> None:
+    stack = arm_stack()[2]
+    assert [t.name for t in pose_tasks(stack)] == [TASK]
+    assert pose_tasks(stack, TASK) == [stack.task(TASK)]
+    with pytest.raises(KeyError):
+        pose_tasks(stack, "nope")
+    with pytest.raises(ValueError, match="no pose-tracking task"):
+        pose_tasks(Stack([[MinJointVelocity()]]))
+
+
+def test_pose_rows_needs_a_six_dimensional_pose_task() -> None:
+    model, q0, stack = arm_stack()
+    state = make_state(model, q0)
+    assert pose_rows(stack.task(TASK), state).error.shape == (6,)
+    orientation = FramePose("left_gripper", mask="orientation")
+    orientation.set_target_from_model(model)
+    with pytest.raises(ValueError, match="6-D pose task"):
+        pose_rows(orientation, state)
+    with pytest.raises(ValueError, match="6-D pose task"):
+        pose_rows(FixedRows(), state)
