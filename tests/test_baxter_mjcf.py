@@ -9,6 +9,8 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import robots.baxter as baxter
 from robots.baxter import LIMIT_SETS, JointMap
@@ -246,3 +248,25 @@ def test_joint_map_requires_position_servos() -> None:
     )
     with pytest.raises(ValueError, match="not a position servo"):
         JointMap(motor, ["j"])
+
+
+_MJ_MODEL = baxter.mujoco_model(scene=False)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    names=st.permutations(baxter.joint_names("both")).flatmap(
+        lambda p: st.integers(1, 14).map(lambda k: p[:k])
+    )
+)
+def test_joint_map_round_trips_any_subset_in_any_order(names: list[str]) -> None:
+    joints = JointMap(_MJ_MODEL, names)
+    data = mujoco.MjData(_MJ_MODEL)
+    q = np.linspace(-0.5, 0.5, len(names))
+    joints.set_qpos(data, q)
+    joints.set_ctrl(data, -q)
+    np.testing.assert_array_equal(joints.qpos(data), q)
+    np.testing.assert_array_equal([data.joint(n).qpos[0] for n in names], q)
+    np.testing.assert_array_equal([data.actuator(n).ctrl[0] for n in names], -q)
+    untouched = np.setdiff1d(np.arange(_MJ_MODEL.nq), joints.qpos_indices)
+    assert not np.any(data.qpos[untouched])

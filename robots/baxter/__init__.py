@@ -61,7 +61,8 @@ def _full_model() -> pin.Model:
 
     Sites are stripped before parsing: Pinocchio 4.1 misplaces sites of jointless bodies (fixed upstream in
     stack-of-tasks/pinocchio#2934), and each gripper site sits at the origin of the body of the same name,
-    whose BODY frame Pinocchio places correctly.
+    whose BODY frame Pinocchio places correctly. The root body (torso) sits at the world origin, so 4.1's
+    neglect of a jointless root body's placement (stack-of-tasks/pinocchio#2782) does not matter here.
     """
     tree = ET.parse(MJCF_PATH)
     for parent in tree.iter():
@@ -75,6 +76,7 @@ def _full_model() -> pin.Model:
 
 @lru_cache(maxsize=len(ARMS))
 def _arm_model(arm: str) -> pin.Model:
+    """The joints of ``arm`` only; the others are locked at 0 (shared: callers copy it)."""
     full = _full_model()
     keep = set(joint_names(arm))
     locked = [full.getJointId(name) for name in full.names[1:] if name not in keep]
@@ -89,7 +91,6 @@ def load(arm: str = "left", limits: str = "urdf") -> RobotModel:
     ("urdf" or "sofar").
     """
     sides = arm_sides(arm)
-    limit_set(limits)
     model = pin.Model(_arm_model(arm))
     robot_joints = tuple(model.names[1:])
     if robot_joints != joint_names(arm):
