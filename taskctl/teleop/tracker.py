@@ -19,7 +19,8 @@ class StackTracker:
 
     Each tick: the tracking task gets the reference, the solver returns ``qdot`` [rad/s], which is saturated
     to the velocity limits and integrated over the measured period (Euler) into the next configuration,
-    clamped to the position limits. A failed solve holds position (status ``failed: <reason>``).
+    clamped to the position limits. A failed solve (or a solver that raises) holds position, with status
+    ``failed: <reason>``.
 
     Args:
         model: the robot model.
@@ -54,11 +55,17 @@ class StackTracker:
         self._t = t
         self.task.set_target(ref)
         self.model.update(q)
-        solution = self.solver.solve(State(self.model, q, self._qdot, dt, t))
+        try:
+            solution = self.solver.solve(State(self.model, q, self._qdot, dt, t))
+        except Exception as exc:  # noqa: BLE001 - a broken solver must hold the robot, not crash the loop
+            return self._hold(q, f"{type(exc).__name__}: {exc}")
         if not solution.ok:
-            self._qdot = np.zeros(self.model.nq)
-            return Command(q.copy(), self._qdot.copy(), f"failed: {solution.message}")
+            return self._hold(q, solution.message)
         qdot = np.clip(solution.qdot, -self.model.v_max, self.model.v_max)
         q_next = np.clip(q + qdot * dt, self.model.q_min, self.model.q_max)
         self._qdot = (q_next - q) / dt
         return Command(q_next, self._qdot.copy())
+
+    def _hold(self, q: np.ndarray, reason: str) -> Command:
+        self._qdot = np.zeros(self.model.nq)
+        return Command(q.copy(), self._qdot.copy(), f"failed: {reason}")

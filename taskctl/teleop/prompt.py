@@ -1,0 +1,83 @@
+"""``taskctl teleop --source SOURCE [--solver NAME] [--viewer]``: the interactive teleoperation session.
+
+The control loop runs in real time (``--rate`` Hz, measured timestamps) in the main thread; a reader thread
+takes one command per line from stdin (``help`` lists them) and hands it to ``Session.command``. End of
+input or Ctrl-C exits in order: the joint log is flushed and closed, the loop statistics are printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+from pathlib import Path
+from typing import TextIO
+
+from robots import baxter
+from taskctl.sim import MujocoSim
+from taskctl.teleop.joint_log import JointLogWriter
+from taskctl.teleop.loop import RateLoop
+from taskctl.teleop.session import HELP, Session, SessionState
+from taskctl.teleop.sources import SourceError, make_source
+from taskctl.teleop.track import RATE_HZ, add_common_arguments, parse_q
+from taskctl.teleop.tracker import StackTracker
+
+
+def read_commands(session: Session, stream: TextIO) -> None:
+    """Feed ``stream``'s lines to the session until it exits; end of input means ``exit``."""
+    for line in stream:
+        session.command(line)
+        if session.state is SessionState.EXITED:
+            return
+    session.command("exit")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--source", required=True, help="halfcircle | trajectory:FILE | sofar-mat:DIR | replay:FILE"
+    )
+    add_common_arguments(parser)
+    parser.add_argument("--viewer", action="store_true", help="open MuJoCo's viewer (needs a display)")
+    parser.add_argument("--q0", default=None, help="start configuration Q1,…,Q7 [rad] (default: neutral)")
+    parser.add_argument("--limits", default="urdf", choices=sorted(baxter.LIMIT_SETS), help="joint limit set")
+    parser.add_argument("--rate", type=float, default=RATE_HZ, help="control rate [Hz]")
+    parser.add_argument("--log", type=Path, default=Path("out/teleop/log.csv"), help="joint log CSV")
+
+
+def run(args: argparse.Namespace) -> int:
+    model = baxter.load(limits=args.limits)
+    try:
+        q0 = baxter.neutral() if args.q0 is None else parse_q(args.q0, model)
+        make_source(args.source, model, q0)  # fail before opening anything
+        tracker = StackTracker(model, args.solver, period=1.0 / args.rate)
+        sim = MujocoSim(model, baxter.mujoco_model(), 1.0 / args.rate, args.kinematic, viewer=args.viewer)
+    except (SourceError, ValueError, KeyError, RuntimeError) as exc:
+        print(f"taskctl teleop: error: {exc}", file=sys.stderr)
+        return 2
+    log = JointLogWriter(args.log, model.joint_names)
+    session = Session(model, tracker, sim, lambda q: make_source(args.source, model, q), q0, log, _say)
+    print(
+        f"teleop: source {args.source}, solver {args.solver}, {args.rate:g} Hz, log {args.log}\n{HELP}",
+        flush=True,
+    )
+    threading.Thread(target=read_commands, args=(session, sys.stdin), daemon=True).start()
+    loop = RateLoop(args.rate, realtime=True)
+    try:
+        loop.run(session.tick)
+    except KeyboardInterrupt:
+        session.command("exit")
+    finally:
+        session.close()
+        sim.close()
+    stats = loop.stats
+    print(
+        f"{stats.ticks} ticks in {stats.elapsed:.2f} s ({stats.rate:.1f} Hz), {stats.budget_misses} over the "
+        f"{1e3 / args.rate:g} ms budget, {session.failures} failed solves, {session.stalled_ticks} stalled "
+        f"ticks; log {args.log}",
+        flush=True,
+    )
+    return 0
+
+
+def _say(message: str) -> None:
+    print(message, flush=True)
