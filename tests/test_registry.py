@@ -5,6 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 from solver_cases import TASK, arm_stack, make_state
 
 from taskctl.solution import Solver
@@ -65,3 +68,28 @@ def test_unknown_names_are_refused_with_the_list() -> None:
         make("weighter", stack, chain=("hqp", "nope"))
     with pytest.raises(ValueError, match="cannot chain itself"):
         make("weighter", stack, chain=("weighter",))
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    fraction=arrays(np.float64, 7, elements=st.floats(0.0, 1.0)),
+    offset=arrays(np.float64, 6, elements=st.floats(-0.3, 0.3)),
+    qdot_prev=arrays(np.float64, 7, elements=st.floats(-1.0, 1.0)),
+)
+def test_every_solver_stays_finite_and_inside_the_hard_bounds(
+    fraction: np.ndarray, offset: np.ndarray, qdot_prev: np.ndarray
+) -> None:
+    model, _, stack = arm_stack()
+    q = model.q_min + fraction * (
+        model.q_max - model.q_min
+    )  # anywhere in the limits, also in the margin band
+    state = make_state(model, q, qdot_prev=qdot_prev)
+    pose = model.frame_pose("left_gripper")
+    stack.task(TASK).set_target(pin.SE3(pin.exp3(offset[3:]) @ pose.rotation, pose.translation + offset[:3]))
+    lower, upper = stack.bounds(state)
+    for name in sorted(EXPECTED):
+        solution = make(name, stack).solve(state)
+        # the closed-form solvers always succeed here; an HQP backend may report a failure (zero command)
+        assert solution.ok or name.startswith("hqp"), f"{name}: {solution.message}"
+        assert np.all(np.isfinite(solution.qdot)), name
+        assert np.all(solution.qdot >= lower) and np.all(solution.qdot <= upper), name
