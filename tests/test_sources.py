@@ -126,3 +126,67 @@ def test_make_source_specs(tmp_path: Path, arm: RobotModel) -> None:
         make_source(f"trajectory:{tmp_path / 'missing.csv'}", arm)
     with pytest.raises(SourceError, match="unknown source"):
         make_source("spiral", arm)
+
+
+def _dh_ee_positions(source) -> np.ndarray:  # noqa: ANN001
+    from robots.baxter.dh import DH_EE_IN_GRIPPER, from_world
+
+    times = np.arange(0.0, source.duration, 0.01)
+    return np.array([from_world(source.at(t).pose * DH_EE_IN_GRIPPER).translation for t in times])
+
+
+def test_sofar_mat_reproduces_the_2020_arc(shared_data: Path) -> None:
+    from robots import baxter
+
+    model = baxter.load(limits="sofar")
+    source = make_source(f"sofar-mat:{shared_data / 'sofar'}", model, np.zeros(7))
+    assert source.duration == pytest.approx(5.01 + 1.0)
+    p = _dh_ee_positions(source)
+    radius = np.hypot(p[:, 0], p[:, 1])
+    # a circle about the s0 axis; its radius drifts by the 7e-5 m between the URDF arm (start) and the DH
+    # arm the recording was made for (robots/baxter/dh.py)
+    assert np.ptp(radius) < 1e-4 and np.ptp(p[:, 2]) < 1e-9
+    assert np.arctan2(p[-1, 1], p[-1, 0]) == pytest.approx(1.2000, abs=2e-4)  # §4.1: final θ = 1.2000 rad
+    start, end = source.at(0.0), source.at(source.duration)
+    turned = pin.log3(end.pose.rotation @ start.pose.rotation.T)
+    assert np.linalg.norm(turned) == pytest.approx(1.20234, abs=1e-4)  # θ(501) of the recorded quaternions
+    model.update(np.zeros(7))
+    np.testing.assert_allclose(
+        start.pose.translation, model.frame_pose("left_gripper").translation, atol=1e-12
+    )
+    # while sweeping, the twist is the rigid rotation about the s0 axis at 0.3 rad/s
+    mid = source.at(3.0)
+    np.testing.assert_allclose(np.linalg.norm(mid.twist[3:]), 0.3, atol=1e-4)
+
+
+def test_sofar_mat_from_another_start_is_the_same_path_shifted(shared_data: Path) -> None:
+    from robots import baxter
+
+    model = baxter.load()
+    folder = f"sofar-mat:{shared_data / 'sofar'}"
+    q0 = baxter.neutral()
+    source = make_source(folder, model, q0)
+    model.update(q0)
+    np.testing.assert_allclose(
+        source.at(0.0).pose.translation, model.frame_pose("left_gripper").translation, atol=1e-12
+    )
+    # the recorded accelerations are integrated from the new start: the DH end effector's path is translated
+    shift = _dh_ee_positions(source) - _dh_ee_positions(make_source(folder, model, np.zeros(7)))
+    assert np.ptp(shift, axis=0).max() < 1e-12
+
+
+def test_bad_sofar_folders_fail_with_one_clear_message(
+    tmp_path: Path, shared_data: Path, arm: RobotModel
+) -> None:
+    from robots import baxter
+
+    model = baxter.load()
+    with pytest.raises(SourceError, match="ag1halfcircle.mat not found"):
+        make_source(f"sofar-mat:{tmp_path}", model)
+    for name in ("ag1", "wg1", "quatg1"):
+        (tmp_path / f"{name}halfcircle.mat").write_bytes(
+            (shared_data / "sofar" / f"{name}halfcircle.mat").read_bytes()
+        )
+    (tmp_path / "wg1halfcircle.mat").write_bytes(b"MATLAB 5.0 MAT-file, corrupt" + bytes(200))
+    with pytest.raises(SourceError, match="cannot read variable 'wg1'"):
+        make_source(f"sofar-mat:{tmp_path}", model)

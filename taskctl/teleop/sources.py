@@ -15,7 +15,9 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from scipy.io import loadmat
 
+from robots.baxter.dh import DH_BASE_IN_WORLD, DH_EE_IN_GRIPPER
 from taskctl.model import RobotModel
 from taskctl.reference import Reference, ReferenceSource
 
@@ -180,6 +182,88 @@ class Trajectory:
         return Reference(t, pose, np.concatenate([self.v[k], self.omega[k]]))
 
 
+class SofarMat:
+    """The 2020 half-circle input (``ag1/wg1/quatg1halfcircle.mat``: acceleration, angular velocity and
+    orientation of the DH end effector at 100 Hz in the DH base frame, quaternion rows w, x, y, z) turned into
+    ``left_gripper`` references in the base frame (``research/sofar.md`` §3.7, §4.1).
+
+    The position is integrated as in the 2020 halfcircle node (the first sample holds, then
+    ``x += v·dt + ½·a·dt²``, ``v += a·dt``, dt = 0.01 s), but from the DH end effector's actual position at
+    the start configuration (not a hard-coded one, B16), and the orientation is the recorded rotation since
+    the first sample applied to the start orientation; both are mapped into the base frame with
+    ``robots.baxter.dh``'s fixed transforms and moved from the DH end effector to ``left_gripper``. Samples
+    are held for one period each; after the last one the pose is held for ``rest`` seconds.
+
+    Args:
+        accel, omega: (N, 3) DH-base-frame acceleration [m/s²] and angular velocity [rad/s].
+        quat: (N, 4) DH end-effector orientation ``(w, x, y, z)`` in the DH base frame.
+        start: the ``left_gripper`` pose at the start configuration (base frame).
+    """
+
+    period = 0.01
+
+    def __init__(
+        self, accel: np.ndarray, omega: np.ndarray, quat: np.ndarray, start: pin.SE3, rest: float = 1.0
+    ) -> None:
+        n = len(accel)
+        if n < 1 or accel.shape != (n, 3) or omega.shape != (n, 3) or quat.shape != (n, 4):
+            raise SourceError(
+                f"need (N, 3) accel and omega and (N, 4) quaternions, got {accel.shape}, "
+                f"{omega.shape}, {quat.shape}"
+            )
+        if not (np.all(np.isfinite(accel)) and np.all(np.isfinite(omega)) and np.all(np.isfinite(quat))):
+            raise SourceError("the recording has NaN or inf values")
+        base = DH_BASE_IN_WORLD.rotation
+        tool_start = start * DH_EE_IN_GRIPPER  # the DH end effector at the start, base frame
+        x = DH_BASE_IN_WORLD.actInv(tool_start).translation.copy()
+        v = np.zeros(3)
+        first = pin.Quaternion(*quat[0]).normalized().toRotationMatrix()
+        self.poses: list[pin.SE3] = []
+        self.twists = np.zeros((n, 6))
+        self.accels = np.zeros((n, 6))
+        lever = -DH_EE_IN_GRIPPER.translation  # left_gripper's origin in the DH end-effector frame
+        for k in range(n):
+            if k > 0:
+                x = x + v * self.period + 0.5 * accel[k] * self.period**2
+                v = v + accel[k] * self.period
+            turned = pin.Quaternion(*quat[k]).normalized().toRotationMatrix() @ first.T
+            rotation = base @ turned @ base.T @ tool_start.rotation
+            arm = rotation @ lever
+            w = base @ omega[k]
+            vel = base @ v + np.cross(w, arm)
+            self.poses.append(pin.SE3(rotation, DH_BASE_IN_WORLD.act(x) + arm))
+            self.twists[k] = np.concatenate([vel, w])
+            self.accels[k, :3] = base @ accel[k] + np.cross(w, np.cross(w, arm))
+        self.duration = (n - 1) * self.period + rest
+
+    @classmethod
+    def from_dir(cls, folder: str | Path, start: pin.SE3) -> SofarMat:
+        """Read ``ag1/wg1/quatg1halfcircle.mat`` in ``folder``; ``SourceError`` with the reason otherwise."""
+        folder = Path(folder)
+        arrays = {}
+        for name, rows in (("ag1", 3), ("wg1", 3), ("quatg1", 4)):
+            path = folder / f"{name}halfcircle.mat"
+            if not path.is_file():
+                raise SourceError(f"sofar-mat: {path} not found")
+            try:
+                value = np.asarray(loadmat(str(path))[name], dtype=float)
+            except (ValueError, KeyError, TypeError, OSError) as exc:
+                raise SourceError(f"sofar-mat: cannot read variable {name!r} of {path} ({exc})") from None
+            if value.ndim != 2 or value.shape[0] != rows:
+                raise SourceError(f"sofar-mat: {path} holds a {value.shape} matrix, expected {rows}×N")
+            arrays[name] = value.T
+        if len({len(a) for a in arrays.values()}) != 1:
+            raise SourceError(f"sofar-mat: the three files have different sample counts in {folder}")
+        return cls(arrays["ag1"], arrays["wg1"], arrays["quatg1"], start)
+
+    def at(self, t: float) -> Reference:
+        t = _check_time(t)
+        k = min(int(t / self.period + 1e-9), len(self.poses) - 1)
+        if t > (len(self.poses) - 1) * self.period + self.period:
+            return Reference(t, self.poses[-1])
+        return Reference(t, self.poses[k], self.twists[k].copy(), self.accels[k].copy())
+
+
 def make_source(spec: str, model: RobotModel, q0: np.ndarray | None = None) -> ReferenceSource:
     """Build a source from its spec (see the module docstring). ``q0`` [rad] is the start configuration
     (default: the model's neutral one). Raises ``SourceError`` with one clear message for bad input."""
@@ -189,6 +273,9 @@ def make_source(spec: str, model: RobotModel, q0: np.ndarray | None = None) -> R
         return HalfCircle.from_model(model, q0)
     if kind == "trajectory" and arg:
         return Trajectory.from_csv(arg)
+    if kind == "sofar-mat" and arg:
+        model.update(q0)
+        return SofarMat.from_dir(arg, model.frame_pose(EE_FRAME))
     raise SourceError(
         f"unknown source {spec!r}; use halfcircle, trajectory:FILE, sofar-mat:DIR or replay:FILE"
     )
