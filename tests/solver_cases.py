@@ -65,9 +65,13 @@ class LoopResult:
 
 
 def closed_loop(
-    solver_for: type[Solver] | object, move: float = 2.0, rest: float = 2.0, dt: float = 0.01
+    solver_for: type[Solver] | object,
+    move: float = 2.0,
+    rest: float = 2.0,
+    dt: float = 0.01,
+    offset: np.ndarray = TARGET_OFFSET,
 ) -> LoopResult:
-    """Follow the gripper pose of a quintic joint path (neutral → neutral + TARGET_OFFSET in ``move`` s, then
+    """Follow the gripper pose of a quintic joint path (neutral → neutral + ``offset`` in ``move`` s, then
     ``rest`` s still) with the solver built by ``solver_for(stack)``; Euler integration at ``dt``.
 
     The target's twist and acceleration are exact (J·q̇ and J·q̈ + J̇q̇ of the path), so first- and second-order
@@ -84,7 +88,7 @@ def closed_loop(
     failures, used = 0, set()
     start = task.target.translation.copy()
     for k in range(steps):
-        q_ref, qd_ref, qdd_ref = _quintic(k * dt / move, move)
+        q_ref, qd_ref, qdd_ref = _quintic(k * dt / move, move, offset)
         reference.update(q_ref)
         J = reference.frame_jacobian(FRAME)
         accel = J @ qdd_ref + reference.frame_jacobian_dot_qdot(FRAME, q_ref, qd_ref)
@@ -102,11 +106,11 @@ def closed_loop(
     return LoopResult(errors[:, 0], errors[:, 1], velocity_excess, position_excess, failures, used, travel)
 
 
-def _quintic(s: float, duration: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _quintic(s: float, duration: float, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Joint path, velocity and acceleration of the target at normalized time ``s`` (held after s = 1)."""
     s = min(s, 1.0)
     moving = s < 1.0
     f = 10 * s**3 - 15 * s**4 + 6 * s**5
     fd = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration * moving
     fdd = (60 * s - 180 * s**2 + 120 * s**3) / duration**2 * moving
-    return baxter.neutral("left") + f * TARGET_OFFSET, fd * TARGET_OFFSET, fdd * TARGET_OFFSET
+    return baxter.neutral("left") + f * offset, fd * offset, fdd * offset

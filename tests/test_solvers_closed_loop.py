@@ -77,3 +77,16 @@ def test_weighter_falls_back_mid_motion_and_keeps_tracking(raises: bool) -> None
     assert weighter.fallbacks == 300 and weighter.used == {"icat-ik1-minvel": 100, "analytic6": 300}
     assert result.position_error[-1] < 1e-3 and result.orientation_error[-1] < 1e-3
     assert result.velocity_excess <= 1e-12 and result.position_excess <= 1e-12
+
+
+@pytest.mark.parametrize("name", [*EXACT, "jtranspose"])
+def test_target_beyond_a_joint_limit_never_violates_it(name: str) -> None:
+    # The target needs s0 0.4 rad beyond its upper limit: every solver stops at the limit (hard bounds); the
+    # iCAT variants, whose top level keeps s0 out of the limit band, stay within a few centimetres of it.
+    offset = np.zeros(7)
+    offset[0] = 1.70168 + 0.4
+    result = closed_loop(_registry(name), offset=offset)
+    assert result.failures == 0
+    assert result.velocity_excess <= 1e-12 and result.position_excess <= 1e-12
+    if name.startswith("icat"):
+        assert result.position_error[-1] < 0.05

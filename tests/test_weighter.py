@@ -24,7 +24,7 @@ class Scripted(Solver):
         self.calls += 1
         n = state.model.nq
         if self.outcome == "raise":
-            raise np.linalg.LinAlgError("injected")
+            raise IndexError("injected")  # not a numerical error: the chain must survive it too
         if self.outcome == "fail":
             return Solution.failed(n, self.name, "injected failure")
         value = np.nan if self.outcome == "nan" else self.value
@@ -54,7 +54,7 @@ def test_skips_failed_nan_and_raising_solvers(setup) -> None:
     solution = weighter.solve(state)
     assert solution.solver == "ok" and solution.ok
     np.testing.assert_allclose(solution.qdot, 0.3)
-    assert "f: injected failure" in solution.message and "r: raised LinAlgError" in solution.message
+    assert "f: injected failure" in solution.message and "r: raised IndexError" in solution.message
     assert weighter.fallbacks == 1 and weighter.used == {"ok": 1}
 
 

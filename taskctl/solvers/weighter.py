@@ -74,8 +74,11 @@ class Weighter(Solver):
 
 
 def _solve_safely(solver: Solver, state: State) -> Solution:
-    """``solver.solve(state)``, with a raising solver turned into a failed Solution."""
+    """``solver.solve(state)``, with a raising solver turned into a failed Solution.
+
+    Any ``Exception`` is caught: the chain exists to survive a faulty member, whatever it raises.
+    """
     try:
         return solver.solve(state)
-    except SOLVE_ERRORS as exc:
+    except Exception as exc:
         return Solution.failed(state.model.nq, solver.name, f"raised {type(exc).__name__}: {exc}")
