@@ -30,19 +30,26 @@ def _started(log: Path) -> bool:
     return log.is_file() and "start -> started" in log.read_text()
 
 
-def test_commands_from_stdin_drive_the_session(tmp_path: Path) -> None:
-    log = tmp_path / "log.csv"
+def _running_teleop(log: Path, stdout: int) -> subprocess.Popen:
+    """A teleop process on the half-circle, started and past its 1 s rest (the arm is moving)."""
     proc = subprocess.Popen(
         [*TELEOP, "--source", "halfcircle", "--log", str(log)],
         stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
+        stdout=stdout,
         text=True,
     )
     assert proc.stdin is not None
     proc.stdin.write("start\n")
     proc.stdin.flush()
     _wait_for(lambda: _started(log))
-    time.sleep(1.5)  # past the 1 s rest: the arm moves
+    time.sleep(1.5)
+    return proc
+
+
+def test_commands_from_stdin_drive_the_session(tmp_path: Path) -> None:
+    log = tmp_path / "log.csv"
+    proc = _running_teleop(log, subprocess.PIPE)
+    assert proc.stdin is not None
     for command in ("pause", "set_default", "stop", "start"):
         proc.stdin.write(command + "\n")
         proc.stdin.flush()
@@ -88,17 +95,7 @@ def test_a_bad_source_fails_with_one_message(tmp_path: Path) -> None:
 
 def test_sigkill_mid_run_leaves_a_parseable_log(tmp_path: Path) -> None:
     log = tmp_path / "log.csv"
-    proc = subprocess.Popen(
-        [*TELEOP, "--source", "halfcircle", "--log", str(log)],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.DEVNULL,
-        text=True,
-    )
-    assert proc.stdin is not None
-    proc.stdin.write("start\n")
-    proc.stdin.flush()
-    _wait_for(lambda: _started(log))
-    time.sleep(1.5)
+    proc = _running_teleop(log, subprocess.DEVNULL)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     result = read_joint_log(log)

@@ -1,0 +1,29 @@
+"""Teleoperation driver: reference sources, the session state machine, its fixed-rate loop, the joint log
+and the commands ``taskctl demo``, ``taskctl track``, ``taskctl teleop`` and ``taskctl log plot``."""
+
+from taskctl.teleop.joint_log import JointLog, JointLogWriter, LogRow, read_joint_log
+from taskctl.teleop.loop import LoopStats, RateLoop
+from taskctl.teleop.session import HELP, Command, Session, SessionState, Sink, Tracker
+from taskctl.teleop.sources import HalfCircle, SofarMat, SourceError, Trajectory, make_source
+from taskctl.teleop.tracker import StackTracker
+
+__all__ = [
+    "HELP",
+    "Command",
+    "HalfCircle",
+    "JointLog",
+    "JointLogWriter",
+    "LogRow",
+    "LoopStats",
+    "RateLoop",
+    "Session",
+    "SessionState",
+    "Sink",
+    "SofarMat",
+    "SourceError",
+    "StackTracker",
+    "Tracker",
+    "Trajectory",
+    "make_source",
+    "read_joint_log",
+]
