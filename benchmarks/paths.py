@@ -210,18 +210,3 @@ class CurveReference:
         alpha = self._world_axis * (pt.dd_angle * ds**2 + pt.d_angle * dds)
         pose = pin.SE3(self._rotation @ pin.exp3(self._axis * pt.angle), pt.position)
         return Reference(float(t), pose, np.concatenate([v, omega]), np.concatenate([a, alpha]))
-
-
-class HoldReference:
-    """A constant pose target (zero twist and acceleration) for ``duration`` seconds: a reach goal."""
-
-    def __init__(self, pose: pin.SE3, duration: float) -> None:
-        if not (np.isfinite(duration) and duration > 0):
-            raise ValueError(f"duration must be positive and finite, got {duration}")
-        self._reference = Reference(0.0, pin.SE3(pose))
-        self.duration = float(duration)
-
-    def at(self, t: float) -> Reference:
-        """The goal at time ``t`` [s]."""
-        r = self._reference
-        return Reference(_check_time(t), r.pose, r.twist, r.accel)

@@ -16,8 +16,9 @@ Joints are addressed by name (``left_s0`` …), so the scenarios hold for any mo
 - ``figure8``: two figure-eights, 0.3 m wide and 0.2 m tall, in the vertical plane across the arm, in 9 s
   (peak 0.65 m/s, joint speeds up to ≈ 1.45 rad/s of the 1.5 allowed), with a ±0.35 rad orientation
   swing about the gripper's x axis.
-- ``joint-limit``: the pose of a joint path that drives ``left_s0`` 0.4 rad past its upper limit and back:
-  the solver must stop at the limit without violating it and keep tracking what it can.
+- ``joint-limit``: the pose of a joint path that drives ``left_s0`` of the nearly stretched arm 0.5 rad past
+  its upper limit and back (the other joints can make up only part of it): the solver must stop at the limit
+  without violating it and keep tracking what it can.
 - ``singularity``: the pose of a joint path that straightens elbow and wrist (``left_e1`` = ``left_w1`` = 0:
   the arm at its workspace boundary) and bends them back.
 - ``random-reach``: N goals = FK of uniform random q within the limits, each from its own uniform random
@@ -29,6 +30,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -37,6 +39,9 @@ from benchmarks.paths import CurveReference, FigureEight, JointPathReference, Li
 from taskctl.model import RobotModel
 from taskctl.reference import ReferenceSource
 from taskctl.teleop.sources import EE_FRAME, HalfCircle
+
+DEFAULT_DATA_DIR = Path(__file__).resolve().parents[2] / "shared" / "data"
+"""The shared data folder beside the repository (``../shared/data``), where the phone recording lives."""
 
 REACH_COUNT = 1000
 QUICK_REACH_COUNT = 40
@@ -47,6 +52,16 @@ REACH_TIME = 6.0
 READY = {"left_s1": -0.55, "left_e1": 1.2, "left_w1": 0.9}
 """A well-conditioned left-arm pose [rad]: Baxter's neutral pose with elbow and wrist bent further, so that
 the figure-eight stays clear of the stretched-elbow singularity (from the neutral e1 = 0.75 it does not)."""
+
+
+class ScenarioUnavailableError(RuntimeError):
+    """A scenario cannot be built here (e.g. its recording is absent); the message says why."""
+
+
+STRETCHED = {"left_s0": 0.9, "left_s1": -0.3, "left_e1": 0.3, "left_w1": 0.3}
+"""A nearly stretched left arm [rad], swung 0.9 rad about its shoulder: the start of ``joint-limit``."""
+JOINT_LIMIT_OVERSHOOT = 0.5
+"""How far past ``left_s0``'s upper limit the ``joint-limit`` target path goes [rad]."""
 
 
 @dataclass(frozen=True)
@@ -83,6 +98,9 @@ class ReachScenario:
         goals: N goal poses of ``frame`` in the base frame (FK of reachable configurations).
         pos_tol, rot_tol: convergence thresholds [m], [rad].
         time_budget: simulated time allowed per goal [s].
+        stall_window: a goal is given up early when its normalised error (the larger of position and
+            orientation error over their tolerances) has not dropped by 1 % within this time [s]: the arm is
+            stuck (in practice against joint limits, a local minimum of differential IK).
         frame: the controlled frame.
     """
 
@@ -93,6 +111,7 @@ class ReachScenario:
     pos_tol: float = REACH_POS_TOL
     rot_tol: float = REACH_ROT_TOL
     time_budget: float = REACH_TIME
+    stall_window: float = 1.0
     frame: str = EE_FRAME
 
 
@@ -171,15 +190,15 @@ def figure8(model: RobotModel, options: ScenarioOptions) -> TrackingScenario:
 
 
 def joint_limit(model: RobotModel, options: ScenarioOptions) -> TrackingScenario:
-    """A path whose pose needs ``left_s0`` 0.4 rad beyond its upper limit, and back."""
-    q0 = configuration(model, {**READY, "left_s0": 0.9})
+    """A path whose pose needs ``left_s0`` 0.5 rad beyond its upper limit, and back, with the arm nearly
+    stretched so that the other joints can make up only part of the missing swing."""
+    q0 = configuration(model, STRETCHED)
     beyond = q0.copy()
     s0 = model.joint_names.index("left_s0")
-    beyond[s0] = model.q_max[s0] + 0.4
+    beyond[s0] = model.q_max[s0] + JOINT_LIMIT_OVERSHOOT
     source = JointPathReference(model, EE_FRAME, [q0, beyond, q0], segment_duration=2.5)
-    return TrackingScenario(
-        "joint-limit", "pose needing left_s0 0.4 rad past its limit, and back", q0, source
-    )
+    description = "pose needing left_s0 0.5 rad past its limit, and back"
+    return TrackingScenario("joint-limit", description, q0, source)
 
 
 def singularity(model: RobotModel, options: ScenarioOptions) -> TrackingScenario:

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from benchmarks.paths import CurveReference, FigureEight, HoldReference, JointPathReference, Line, Timing
+from benchmarks.paths import CurveReference, FigureEight, JointPathReference, Line, Timing
 from robots import baxter
 
 H = 1e-5
@@ -142,12 +142,3 @@ def test_curve_reference_rejects_bad_axis_and_time() -> None:
     with pytest.raises(ValueError):
         CurveReference(line, np.eye(3), 1.0).at(float("nan"))
 
-
-def test_hold_reference_is_constant() -> None:
-    goal = pin.SE3(pin.exp3(np.array([0.0, 0.2, 0.0])), np.array([0.6, 0.4, 0.1]))
-    hold = HoldReference(goal, 2.0)
-    ref = hold.at(1.5)
-    assert ref.t == 1.5 and np.allclose(ref.pose.homogeneous, goal.homogeneous)
-    assert not ref.twist.any() and not ref.accel.any()
-    with pytest.raises(ValueError):
-        HoldReference(goal, 0.0)

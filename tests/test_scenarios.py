@@ -65,7 +65,7 @@ def test_joint_limit_path_needs_a_joint_beyond_its_limit(model) -> None:
     scenario = scenarios.build("joint-limit", model)
     s0 = model.joint_names.index("left_s0")
     peak = scenario.source.joint_state(0.5 + 2.5)[0]
-    assert peak[s0] == pytest.approx(model.q_max[s0] + 0.4)
+    assert peak[s0] == pytest.approx(model.q_max[s0] + 0.5)
 
 
 def test_singularity_path_reaches_the_stretched_arm(model) -> None:
