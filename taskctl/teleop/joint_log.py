@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from taskctl.geometry import matrix_to_quat, pose_error, quat_to_matrix
+from taskctl.geometry import matrix_to_quat, pose_error
 from taskctl.metrics import summarize
 
 _POSE = ("x", "y", "z", "qw", "qx", "qy", "qz")
@@ -232,11 +232,6 @@ def _columns_to_log(
         ori_err=parts[10],
         events=events,
     )
-
-
-def pose_of(position: np.ndarray, quat_wxyz: np.ndarray) -> pin.SE3:
-    """A pose from a logged position and quaternion ``(w, x, y, z)``."""
-    return pin.SE3(quat_to_matrix(quat_wxyz), np.asarray(position, dtype=float))
 
 
 def _pose_values(pose: pin.SE3) -> np.ndarray:

@@ -61,7 +61,8 @@ class Tracker(Protocol):
         """Forget all history; the robot is at ``q`` [rad], at rest."""
 
     def track(self, q: np.ndarray, t: float, ref: Reference) -> Command:
-        """The command for this tick, the robot being at ``q`` [rad] at time ``t`` [s]."""
+        """The command for this tick at time ``t`` [s]; ``q`` [rad] is the last commanded configuration (the
+        integration state of a position-controlled robot)."""
 
 
 class Sink(Protocol):
@@ -74,7 +75,7 @@ class Sink(Protocol):
         """The measured joint positions [rad] and end-effector pose (base frame)."""
 
     def reset(self, q: np.ndarray) -> None:
-        """Bring the robot to rest at ``q`` [rad]."""
+        """Bring the robot to rest at ``q`` [rad] (a simulator puts it there, a real robot moves there)."""
 
 
 @runtime_checkable
