@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from robots import baxter
 from taskctl.model import RobotModel
@@ -212,3 +214,52 @@ def test_exit_when_done_ends_after_the_source(model: RobotModel, tmp_path: Path)
     session.command("start")
     stats = RateLoop(100.0, realtime=False).run(session.tick)
     assert stats.ticks == pytest.approx(601, abs=2)  # 6 s of half-circle at 100 Hz, then the exit tick
+
+
+class NanTracker(RampTracker):
+    def track(self, q: np.ndarray, t: float, ref: Reference) -> Command:
+        return Command(np.full_like(q, np.nan), np.zeros_like(q))
+
+
+def test_a_non_finite_command_is_rejected_and_counted(model: RobotModel, tmp_path: Path) -> None:
+    session, _, sink, _ = _session(model, tmp_path)
+    session.tracker = NanTracker()
+    session.command("start")
+    _ticks(session, 5)
+    np.testing.assert_array_equal(sink.read()[0], np.zeros(7))
+    assert session.failures == 5
+
+
+# the state after each command, from each state (None: unchanged)
+TRANSITIONS = {
+    "start": {"idle": "running", "paused": "running", "running": "running"},
+    "pause": {"idle": "idle", "paused": "paused", "running": "paused"},
+    "stop": {"idle": "idle", "paused": "idle", "running": "idle"},
+}
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(
+        st.sampled_from(["start", "pause", "stop", "set_default", "calibration", "help", "tick"]), max_size=25
+    )
+)
+def test_any_command_sequence_follows_the_state_machine(
+    model: RobotModel, tmp_path_factory: pytest.TempPathFactory, sequence: list[str]
+) -> None:
+    session, _, sink, _ = _session(model, tmp_path_factory.mktemp("seq"))
+    expected = "idle"
+    for word in sequence:
+        before = sink.read()[0]
+        if word == "tick":
+            _ticks(session, 3)
+            moved = not np.array_equal(sink.read()[0], before)
+            assert moved == (expected == "running")  # only a running session moves the robot
+        else:
+            session.command(word)
+            expected = TRANSITIONS.get(word, {}).get(expected, expected)
+            if word == "stop":
+                np.testing.assert_array_equal(sink.read()[0], session.q_default)
+        assert session.state.value == expected
+        q = sink.read()[0]
+        assert np.all(np.isfinite(q)) and np.all(q >= model.q_min) and np.all(q <= model.q_max)

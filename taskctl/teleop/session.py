@@ -278,10 +278,10 @@ class Session:
             self._say(f"source resumed at source time {self._source_t:.2f} s")
         self._last_ref = ref
         command = self.tracker.track(self._q_hold, self._t, ref)
+        if not (np.all(np.isfinite(command.q)) and np.all(np.isfinite(command.qdot))):
+            command = self._hold("rejected: non-finite command")
         if command.status != "ok":
             self.failures += 1
-        if not (np.all(np.isfinite(command.q)) and np.all(np.isfinite(command.qdot))):
-            return self._hold("rejected: non-finite command")
         return command
 
     def _hold(self, status: str) -> Command:
