@@ -1,0 +1,61 @@
+"""DAQP (dual active set, MIT) through its native ``daqp.Model`` workspace."""
+
+from __future__ import annotations
+
+import daqp
+import numpy as np
+
+from taskctl.backends.base import Backend
+
+
+class DaqpBackend(Backend):
+    """DAQP with a workspace set up once per problem size and updated afterwards (the active set of the
+    previous solve is the warm start). A failed (or non-finite) warm solve is redone from scratch, a failed
+    cold solve once more with proximal-point regularisation, which copes with nearly singular Hessians and
+    degenerate (dependent) active rows.
+
+    Args:
+        primal_tol: primal feasibility tolerance.
+        retry_eps_prox: proximal regularisation of the retry.
+    """
+
+    name = "daqp"
+
+    def __init__(self, primal_tol: float = 1e-9, retry_eps_prox: float = 1e-5) -> None:
+        self.primal_tol = primal_tol
+        self.retry_eps_prox = retry_eps_prox
+        self._model: daqp.Model | None = None
+        self._shape: tuple[int, int] | None = None
+
+    def solve(
+        self,
+        H: np.ndarray,
+        g: np.ndarray,
+        A: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        box_lo: np.ndarray,
+        box_hi: np.ndarray,
+    ) -> tuple[np.ndarray, bool]:
+        """See :meth:`Backend.solve`."""
+        bupper = np.concatenate([box_hi, upper])
+        blower = np.concatenate([box_lo, lower])
+        if self._model is not None and self._shape == A.shape and A.shape[0]:  # (update needs rows)
+            self._model.update(H=H, f=g, A=A, bupper=bupper, blower=blower)
+            x, _, exitflag, _ = self._model.solve()
+            if exitflag >= 1 and np.isfinite(x).all():  # a warm update can return NaN: then start afresh
+                return np.asarray(x), True
+        self._model, self._shape = None, None
+        for eps_prox in (0.0, self.retry_eps_prox):
+            model = daqp.Model()
+            model.settings = {"primal_tol": self.primal_tol, "eps_prox": eps_prox}
+            if model.setup(H, g, A, bupper, blower)[0] >= 0:
+                x, _, exitflag, _ = model.solve()
+                if exitflag >= 1 and np.isfinite(x).all():
+                    self._model, self._shape = model, A.shape
+                    return np.asarray(x), True
+        return np.zeros(H.shape[0]), False
+
+    def reset(self) -> None:
+        self._model = None
+        self._shape = None

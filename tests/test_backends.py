@@ -1,0 +1,76 @@
+"""QP backends (taskctl.backends): agreement, warm-started updates, failures, silence."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from taskctl.backends import NATIVE, make_backend
+
+pytestmark = pytest.mark.filterwarnings("ignore:Clarabel.rs terminated:UserWarning")
+
+NAMES = [*NATIVE, "qpsolvers:daqp", "qpsolvers:clarabel"]
+
+
+def random_qp(rng: np.random.Generator, n: int, m: int) -> tuple[np.ndarray, ...]:
+    M = rng.normal(size=(n, n))
+    H = M @ M.T + 0.1 * np.eye(n)
+    g = rng.normal(size=n)
+    A = rng.normal(size=(m, n))
+    half = rng.uniform(0.2, 1.0, n)
+    centre = A @ rng.uniform(-half, half)  # feasible by construction
+    lower, upper = centre - rng.uniform(0, 1, m), centre + rng.uniform(0, 1, m)
+    lower[rng.random(m) < 0.3] = -np.inf
+    upper[rng.random(m) < 0.3] = np.inf
+    return H, g, A, lower, upper, -half, half
+
+
+def objective(H: np.ndarray, g: np.ndarray, x: np.ndarray) -> float:
+    return 0.5 * x @ H @ x + g @ x
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_backends_agree_with_daqp_and_keep_their_workspace(name: str) -> None:
+    rng = np.random.default_rng(5)
+    backend, reference = make_backend(name), make_backend("daqp")
+    for n, m in [(7, 5)] * 10 + [(9, 3)] * 5 + [(7, 0)] * 3:  # same size (updates), a new size, no rows
+        qp = random_qp(rng, n, m)
+        x, ok = backend.solve(*qp)
+        x_ref, ok_ref = reference.solve(*qp)
+        assert ok and ok_ref
+        H, g, A, lower, upper, box_lo, box_hi = qp
+        tol = 1e-5 if "osqp" in name or "clarabel" in name else 1e-7
+        assert objective(H, g, x) == pytest.approx(objective(H, g, x_ref), abs=tol)
+        assert np.all(A @ x >= lower - tol) and np.all(A @ x <= upper + tol)
+        assert np.all(x >= box_lo - tol) and np.all(x <= box_hi + tol)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_an_infeasible_problem_is_reported_not_raised(name: str) -> None:
+    H, g = np.eye(2), np.zeros(2)
+    A = np.array([[1.0, 0.0]])  # x0 ≥ 2 but the box says x0 ≤ 1
+    x, ok = make_backend(name).solve(H, g, A, np.array([2.0]), np.array([np.inf]), -np.ones(2), np.ones(2))
+    assert not ok
+
+
+def test_osqp_prints_nothing(capfd: pytest.CaptureFixture[str]) -> None:
+    backend = make_backend("osqp")
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        backend.solve(*random_qp(rng, 5, 2))
+    assert capfd.readouterr().out == ""
+
+
+def test_reset_forgets_the_workspace() -> None:
+    backend = make_backend("proxqp")
+    qp = random_qp(np.random.default_rng(2), 4, 2)
+    x1, _ = backend.solve(*qp)
+    backend.reset()
+    x2, _ = backend.solve(*qp)
+    np.testing.assert_allclose(x1, x2, atol=1e-8)
+
+
+@pytest.mark.parametrize("name", ["nope", "qpsolvers:nope"])
+def test_unknown_backends(name: str) -> None:
+    with pytest.raises(ValueError):
+        make_backend(name)

@@ -1,0 +1,269 @@
+"""The strict hierarchical QP (taskctl.hqp), against an independent lexicographic oracle."""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import qpsolvers
+from qpsolvers.warnings import SparseConversionWarning
+
+from taskctl import Limit, Rows, Stack, State, Status, Task
+from taskctl.backends import Backend
+from taskctl.hqp import HQP
+
+# The oracle reports its non-optimal Clarabel terminations itself (see solve_tightly).
+pytestmark = pytest.mark.filterwarnings("ignore:Clarabel.rs terminated:UserWarning")
+
+
+@dataclass
+class FixedRows(Task):
+    """A task returning constant rows."""
+
+    A: np.ndarray = None
+    lower: np.ndarray = None
+    upper: np.ndarray = None
+
+    def rows(self, state: State) -> Rows:
+        return Rows(self.A, self.lower, self.upper, np.ones(len(self.lower)), self.lower)
+
+
+@dataclass
+class FixedBox(Limit):
+    lower: np.ndarray = None
+    upper: np.ndarray = None
+
+    def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        return self.lower, self.upper
+
+
+def state_for(n: int) -> State:
+    return State(SimpleNamespace(nq=n), np.zeros(n), np.zeros(n), 0.01)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Random hierarchical problems and the oracle: one QP per level over (x, slack of the level's inequality
+# rows), the previous levels' optimal equality values and relaxed inequality bounds imposed as constraints,
+# solved tightly by Clarabel (interior point: another method than the HQP's daqp; no null-space reduction).
+
+
+DAMPING = 1e-8
+
+
+def random_task(rng: np.random.Generator, n: int, name: str) -> FixedRows:
+    m = int(rng.integers(1, n + 2))
+    if rng.random() < 0.4:  # rank deficient
+        rank = int(rng.integers(1, max(2, min(m, n))))
+        A = rng.normal(size=(m, rank)) @ rng.normal(size=(rank, n))
+    else:
+        A = rng.normal(size=(m, n))
+    centre = rng.normal(scale=2.0, size=m)
+    kind = rng.choice(["eq", "ineq", "mixed"])
+    if kind == "eq":
+        return FixedRows(name=name, A=A, lower=centre, upper=centre)
+    half = rng.uniform(0.0, 1.0, size=m)
+    lower, upper = centre - half, centre + half
+    lower[rng.random(m) < 0.3] = -np.inf
+    upper[rng.random(m) < 0.3] = np.inf
+    if kind == "mixed":
+        eq = rng.random(m) < 0.5
+        lower[eq] = upper[eq] = centre[eq]
+    return FixedRows(name=name, A=A, lower=lower, upper=upper)
+
+
+def random_problem(rng: np.random.Generator) -> tuple[Stack, int]:
+    n = int(rng.integers(3, 9))
+    levels = []
+    for k in range(int(rng.integers(2, 5))):
+        tasks = [
+            (random_task(rng, n, f"t{k}{i}"), float(rng.uniform(0.5, 2.0))) for i in range(rng.integers(1, 3))
+        ]
+        levels.append(tasks)
+    half = rng.uniform(0.5, 3.0, size=n)
+    return Stack(levels, limits=[FixedBox(lower=-half, upper=half)], damping=DAMPING), n
+
+
+def weighted_rows(level, n: int):
+    A = np.vstack([t.A for t, _ in level.tasks])
+    lower = np.concatenate([t.lower for t, _ in level.tasks])
+    upper = np.concatenate([t.upper for t, _ in level.tasks])
+    weight = np.concatenate([np.full(len(t.lower), w) for t, w in level.tasks])
+    return A, lower, upper, weight
+
+
+def residual(A, lower, upper, weight, x) -> float:
+    """Σ weight · (distance of A·x to [lower, upper])²."""
+    Ax = A @ x
+    distance = np.maximum(lower - Ax, 0.0) + np.maximum(Ax - upper, 0.0)
+    return float(weight @ distance**2)
+
+
+ORACLE_FALLBACKS = [0]
+
+
+def solve_tightly(problem: qpsolvers.Problem) -> np.ndarray | None:
+    """Clarabel at 1e-10; where a previous level pinned x to a vertex of the box the feasible set is a sliver
+    that interior-point methods may call infeasible: then (counted) daqp's active set, cold, tight."""
+    with warnings.catch_warnings():  # qpsolvers converts the dense matrices for Clarabel
+        warnings.simplefilter("ignore", SparseConversionWarning)
+        found = qpsolvers.solve_problem(
+            problem, solver="clarabel", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10
+        )
+    if str(found.extras["status"]) in ("Solved", "AlmostSolved"):
+        return found.x
+    ORACLE_FALLBACKS[0] += 1
+    found = qpsolvers.solve_problem(problem, solver="daqp", primal_tol=1e-10)
+    return found.x if found.found else None
+
+
+def oracle(stack: Stack, n: int) -> list[float] | None:
+    box_lo, box_hi = stack.limits[0].lower, stack.limits[0].upper
+    eq_A = np.zeros((0, n))
+    in_A, in_lo, in_hi = np.zeros((0, n)), np.zeros(0), np.zeros(0)
+    optima = []
+    x_prev = np.zeros(n)
+    for level in stack.levels:
+        A, lower, upper, weight = weighted_rows(level, n)
+        m = len(lower)
+        # Variables (x, s): rows l ≤ A x + s ≤ u, objective ½ Σ w s² (+1e-10 ‖x‖² for a unique x).
+        P = np.zeros((n + m, n + m))
+        P[:n, :n] = 1e-10 * np.eye(n)
+        P[n:, n:] = np.diag(weight)
+        rows = np.vstack([np.hstack([A, np.eye(m)]), np.hstack([in_A, np.zeros((len(in_lo), m))])])
+        lo_all, hi_all = np.concatenate([lower, in_lo]), np.concatenate([upper, in_hi])
+        G = np.vstack([rows[hi_all < np.inf], -rows[lo_all > -np.inf]])
+        h = np.concatenate([hi_all[hi_all < np.inf], -lo_all[lo_all > -np.inf]])
+        room = 1e-9 if optima else 0.0  # previous levels may pin x to a vertex of the box: leave room
+        lb = np.concatenate([box_lo - room, np.full(m, -np.inf)])
+        ub = np.concatenate([box_hi + room, np.full(m, np.inf)])
+        # The fixed equalities as independent rows (an orthonormal basis of their row space).
+        _, s, Vt = np.linalg.svd(eq_A) if len(eq_A) else (None, np.zeros(0), np.zeros((0, n)))
+        basis = Vt[: int((s > 1e-9 * max(1.0, s.max(initial=0.0))).sum())]
+        E = np.hstack([basis, np.zeros((len(basis), m))]) if len(basis) else None
+        b_eq = basis @ x_prev if len(basis) else None
+        y = solve_tightly(qpsolvers.Problem(P, np.zeros(n + m), G, h, E, b_eq, lb, ub))
+        if y is None:
+            return None
+        x = x_prev = y[:n]
+        value = residual(A, lower, upper, weight, x)
+        optima.append(value)
+        is_eq = lower == upper
+        eq_A = np.vstack([eq_A, A[is_eq]])
+        keep = ~is_eq
+        in_A = np.vstack([in_A, A[keep]])
+        Ax = A[keep] @ x  # each row may not get worse than it is at this level's optimum
+        in_lo = np.concatenate([in_lo, np.minimum(lower[keep], Ax) - 1e-9])
+        in_hi = np.concatenate([in_hi, np.maximum(upper[keep], Ax) + 1e-9])
+    return optima
+
+
+def test_oracle_500_random_hierarchies() -> None:
+    rng = np.random.default_rng(2026)
+    compared = 0
+    for _ in range(500):
+        stack, n = random_problem(rng)
+        solution = HQP(stack).solve(state_for(n))
+        assert solution.ok, solution.message
+        x = solution.qdot
+        lo, hi = stack.limits[0].lower, stack.limits[0].upper
+        assert np.all(x >= lo) and np.all(x <= hi)
+        optima = oracle(stack, n)
+        if optima is None:  # both oracle solvers gave up on a sliver-shaped level (counted below)
+            continue
+        compared += 1
+        for level, report, best in zip(stack.levels, solution.levels, optima, strict=True):
+            value = residual(*weighted_rows(level, n), x)
+            assert report.residual == pytest.approx(value, abs=1e-9, rel=1e-9)
+            assert value - best <= 1e-6 * max(1.0, best), (
+                f"level optimum {value} worse than the oracle's {best}"
+            )
+    assert compared >= 490
+    assert ORACLE_FALLBACKS[0] <= 25, f"the oracle needed daqp for {ORACLE_FALLBACKS[0]} levels"
+
+
+def test_a_failing_backend_falls_back_and_says_so() -> None:
+    hqp = HQP(two_level_conflict(), closed_form=False)
+    hqp._backends[1][0] = BrokenBackend()
+    solution = hqp.solve(state_for(3))
+    assert solution.ok and "level 1: broken failed, solved by qpsolvers:clarabel" in solution.message
+    np.testing.assert_allclose(solution.qdot, [0.5, -1.0, -1.0], atol=1e-6)
+
+
+# ---------------------------------------------------------------------------------------------------------
+
+
+def two_level_conflict(kind: str = "eq") -> Stack:
+    first = FixedRows(
+        name="first", A=np.array([[1.0, 0.0, 0.0]]), lower=np.array([0.5]), upper=np.array([0.5])
+    )
+    if kind == "ineq":
+        first = FixedRows(
+            name="first", A=np.array([[1.0, 0.0, 0.0]]), lower=np.array([0.5]), upper=np.array([np.inf])
+        )
+    second = FixedRows(name="second", A=np.eye(3), lower=-np.ones(3), upper=-np.ones(3))
+    box = FixedBox(lower=-2 * np.ones(3), upper=2 * np.ones(3))
+    return Stack([[first], [second]], limits=[box], damping=1e-9)
+
+
+@pytest.mark.parametrize("backend", ["daqp", "proxqp", "osqp", "qpsolvers:daqp"])
+@pytest.mark.parametrize("closed_form", [True, False])
+def test_strict_priority_every_backend(backend: str, closed_form: bool) -> None:
+    for kind in ("eq", "ineq"):
+        solution = HQP(two_level_conflict(kind), backend, closed_form=closed_form).solve(state_for(3))
+        assert solution.ok
+        np.testing.assert_allclose(solution.qdot, [0.5, -1.0, -1.0], atol=1e-5)
+        assert solution.levels[0].residual == pytest.approx(0.0, abs=1e-8)
+        assert solution.levels[1].residual == pytest.approx(2.25, abs=1e-4)
+        assert solution.levels[0].active == (1 if kind == "ineq" else 0)
+
+
+def test_slack_keeps_an_infeasible_top_level_feasible_and_reports_it() -> None:
+    # Ask for 3 rad/s with a box of ±2: the level is relaxed by 1 and the box holds.
+    task = FixedRows(name="fast", A=np.eye(3), lower=np.full(3, 3.0), upper=np.full(3, np.inf))
+    stack = Stack([[task]], limits=[FixedBox(lower=-2 * np.ones(3), upper=2 * np.ones(3))])
+    solution = HQP(stack).solve(state_for(3))
+    np.testing.assert_allclose(solution.qdot, 2.0)
+    assert solution.levels[0].slack == pytest.approx(1.0)
+    assert solution.levels[0].active == 3
+
+
+@pytest.mark.parametrize(
+    ("A", "lower", "upper", "match"),
+    [
+        (np.array([[np.nan, 0.0, 0.0]]), [0.0], [0.0], "non-finite"),
+        (np.eye(3)[:1], [np.nan], [1.0], "non-finite"),
+        (np.eye(3)[:1], [np.inf], [np.inf], "non-finite"),
+        (np.eye(3)[:1], [1.0], [0.0], "non-finite"),
+        (np.eye(2), [0.0, 0.0], [0.0, 0.0], "shapes"),
+    ],
+)
+def test_bad_rows_give_a_failed_solution(A, lower, upper, match: str) -> None:
+    task = FixedRows(
+        name="bad", A=np.asarray(A), lower=np.asarray(lower, float), upper=np.asarray(upper, float)
+    )
+    solution = HQP(Stack([[task]])).solve(state_for(3))
+    assert solution.status is Status.FAILED and match in solution.message
+    np.testing.assert_array_equal(solution.qdot, np.zeros(3))
+
+
+class BrokenBackend(Backend):
+    name = "broken"
+
+    def solve(self, H, g, A, lower, upper, box_lo, box_hi):
+        return np.full(H.shape[0], np.nan), False
+
+
+def test_backend_failure_is_reported_not_raised() -> None:
+    hqp = HQP(two_level_conflict(), closed_form=False, fallback=None)
+    hqp._backends[1] = [BrokenBackend()]
+    solution = hqp.solve(state_for(3))
+    assert solution.status is Status.FAILED and "level 1" in solution.message
+    np.testing.assert_array_equal(solution.qdot, np.zeros(3))
+
+
+def test_unknown_backend_name() -> None:
+    with pytest.raises(ValueError, match="unknown QP backend"):
+        HQP(two_level_conflict(), "nope")
