@@ -8,6 +8,7 @@ import numpy as np
 
 import robots.baxter as baxter
 from taskctl.model import RobotModel
+from taskctl.reference import Reference, ReferenceSource
 from taskctl.solution import Solver
 from taskctl.stack import Stack
 from taskctl.task import Rows, State, Task
@@ -64,6 +65,67 @@ class LoopResult:
     target_travel: float
 
 
+class QuinticTarget:
+    """The gripper pose of a quintic joint path, neutral → neutral + ``offset`` in ``move`` s, then held.
+
+    Twist and acceleration are exact (J·q̇ and J·q̈ + J̇q̇ of the path), so first- and second-order laws both
+    see a consistent reference.
+    """
+
+    def __init__(self, offset: np.ndarray, move: float, rest: float) -> None:
+        self.offset, self.move, self.duration = np.asarray(offset, dtype=float), move, move + rest
+        self.model = baxter.load("left")
+
+    def at(self, t: float) -> Reference:
+        s = min(t / self.move, 1.0)
+        moving = s < 1.0
+        q = baxter.neutral("left") + (10 * s**3 - 15 * s**4 + 6 * s**5) * self.offset
+        qd = (30 * s**2 - 60 * s**3 + 30 * s**4) / self.move * moving * self.offset
+        qdd = (60 * s - 180 * s**2 + 120 * s**3) / self.move**2 * moving * self.offset
+        self.model.update(q)
+        J = self.model.frame_jacobian(FRAME)
+        accel = J @ qdd + self.model.frame_jacobian_dot_qdot(FRAME, q, qd)
+        return Reference(t, self.model.frame_pose(FRAME), J @ qd, accel)
+
+
+def track(
+    solver: Solver,
+    stack: Stack,
+    model: RobotModel,
+    source: ReferenceSource,
+    q0: np.ndarray,
+    dt: float = 0.01,
+    trapezoid: bool = False,
+) -> LoopResult:
+    """Run ``solver`` on ``stack`` following ``source`` from ``q0`` for ``source.duration`` s at ``dt``.
+
+    Integration: Euler (with which the hard position bounds keep q inside its limits), or with ``trapezoid``
+    the 2020 integrator (Euler first, then trapezoid, clamped to the limits; the excess is measured before
+    the clamp).
+    """
+    task = stack.task(TASK)
+    q, qdot = np.asarray(q0, dtype=float).copy(), np.zeros(model.nq)
+    steps = int(round(source.duration / dt))
+    errors = np.empty((steps, 2))
+    velocity_excess = position_excess = 0.0
+    failures, used = 0, set()
+    start = source.at(0.0).pose.translation
+    for k in range(steps):
+        task.set_target(source.at(k * dt))
+        solution = solver.solve(make_state(model, q, dt, qdot))
+        failures += not solution.ok
+        used.add(solution.solver)
+        error = task.error(model)
+        errors[k] = np.linalg.norm(error[:3]), np.linalg.norm(error[3:])
+        velocity_excess = max(velocity_excess, float(np.max(np.abs(solution.qdot) - model.v_max)))
+        q_next = q + dt * (0.5 * (solution.qdot + qdot) if trapezoid and k > 0 else solution.qdot)
+        excess = np.maximum(model.q_min - q_next, q_next - model.q_max)
+        position_excess = max(position_excess, float(excess.max()))
+        q, qdot = np.clip(q_next, model.q_min, model.q_max), solution.qdot
+    travel = float(np.linalg.norm(task.target.translation - start))
+    return LoopResult(errors[:, 0], errors[:, 1], velocity_excess, position_excess, failures, used, travel)
+
+
 def closed_loop(
     solver_for: type[Solver] | object,
     move: float = 2.0,
@@ -71,46 +133,7 @@ def closed_loop(
     dt: float = 0.01,
     offset: np.ndarray = TARGET_OFFSET,
 ) -> LoopResult:
-    """Follow the gripper pose of a quintic joint path (neutral → neutral + ``offset`` in ``move`` s, then
-    ``rest`` s still) with the solver built by ``solver_for(stack)``; Euler integration at ``dt``.
-
-    The target's twist and acceleration are exact (J·q̇ and J·q̈ + J̇q̇ of the path), so first- and second-order
-    laws both see a consistent reference.
-    """
+    """:func:`track` of the solver built by ``solver_for(stack)`` on the standard stack, following a
+    :class:`QuinticTarget` from the neutral pose."""
     model, q0, stack = arm_stack()
-    reference = baxter.load("left")
-    task = stack.task(TASK)
-    solver = solver_for(stack)
-    q, qdot = q0.copy(), np.zeros(model.nq)
-    steps = int(round((move + rest) / dt))
-    errors = np.empty((steps, 2))
-    velocity_excess = position_excess = 0.0
-    failures, used = 0, set()
-    start = task.target.translation.copy()
-    for k in range(steps):
-        q_ref, qd_ref, qdd_ref = _quintic(k * dt / move, move, offset)
-        reference.update(q_ref)
-        J = reference.frame_jacobian(FRAME)
-        accel = J @ qdd_ref + reference.frame_jacobian_dot_qdot(FRAME, q_ref, qd_ref)
-        task.set_target(reference.frame_pose(FRAME), J @ qd_ref, accel)
-        solution = solver.solve(make_state(model, q, dt, qdot))
-        failures += not solution.ok
-        used.add(solution.solver)
-        error = task.error(model)
-        errors[k] = np.linalg.norm(error[:3]), np.linalg.norm(error[3:])
-        qdot = solution.qdot
-        velocity_excess = max(velocity_excess, float(np.max(np.abs(qdot) - model.v_max)))
-        q = q + dt * qdot
-        position_excess = max(position_excess, float(np.max(np.maximum(model.q_min - q, q - model.q_max))))
-    travel = float(np.linalg.norm(task.target.translation - start))
-    return LoopResult(errors[:, 0], errors[:, 1], velocity_excess, position_excess, failures, used, travel)
-
-
-def _quintic(s: float, duration: float, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Joint path, velocity and acceleration of the target at normalized time ``s`` (held after s = 1)."""
-    s = min(s, 1.0)
-    moving = s < 1.0
-    f = 10 * s**3 - 15 * s**4 + 6 * s**5
-    fd = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration * moving
-    fdd = (60 * s - 180 * s**2 + 120 * s**3) / duration**2 * moving
-    return baxter.neutral("left") + f * offset, fd * offset, fdd * offset
+    return track(solver_for(stack), stack, model, QuinticTarget(offset, move, rest), q0, dt)

@@ -5,11 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from solver_cases import closed_loop
+from solver_cases import FRAME, closed_loop, track
 
+import robots.baxter as baxter
 from taskctl import solvers
 from taskctl.solution import Solution
 from taskctl.task import State
+from taskctl.teleop.sources import SofarMat
+from tasks import standard_stack
 
 VARIANTS = ["icat-ik1-minvel", "icat-ik1-posture", "icat-ik2-minvel", "icat-ik2-posture"]
 EXACT = ["icat", *VARIANTS, "analytic6", "weighter"]
@@ -90,3 +93,43 @@ def test_target_beyond_a_joint_limit_never_violates_it(name: str) -> None:
     assert result.velocity_excess <= 1e-12 and result.position_excess <= 1e-12
     if name.startswith("icat"):
         assert result.position_error[-1] < 0.05
+
+
+# sofar §6.3, "fixed" iCAT (V·P·Vᵀ), HEAD analytic and pre-HEAD JT on the recorded half-circle (limit set
+# "sofar", q0 = 0, 100 Hz, Euler-then-trapezoid integrator): onset max ‖η‖ [mm] and ‖ρ‖ [rad] in [1.0, 1.5) s,
+# steady max/RMS ‖η‖ [mm] in [1.5, 4.95] s, ‖η‖ [mm] after the 1 s rest.
+SOFAR_FIXED = {
+    "icat-ik1-minvel": {
+        "onset": 5.05,
+        "onset_rot": 0.0033,
+        "steady_max": 0.80,
+        "steady_rms": 0.44,
+        "rest": 2.1,
+    },
+    "jtranspose": {"onset": 11.4, "onset_rot": 0.010, "steady_max": 10.9, "steady_rms": 10.8, "rest": 1.4},
+    "analytic6": {"onset": 5.1, "onset_rot": 0.0034, "rest": 1.2},
+}
+
+
+@pytest.mark.parametrize("name", sorted(SOFAR_FIXED))
+def test_recorded_half_circle_reproduces_the_2020_reference_numbers(name: str, shared_data) -> None:
+    model = baxter.load("left", limits="sofar")
+    q0 = np.zeros(7)
+    stack = standard_stack(model, q_posture=q0)
+    model.update(q0)
+    source = SofarMat.from_dir(shared_data / "sofar", model.frame_pose(FRAME))
+    result = track(solvers.make(name, stack), stack, model, source, q0, trapezoid=True)
+    t = np.arange(len(result.position_error)) * 0.01
+    onset, steady = (t >= 1.0) & (t < 1.5), (t >= 1.5) & (t <= 4.95)
+    measured = {
+        "onset": 1e3 * result.position_error[onset].max(),
+        "onset_rot": result.orientation_error[onset].max(),
+        "steady_max": 1e3 * result.position_error[steady].max(),
+        "steady_rms": 1e3 * np.sqrt(np.mean(result.position_error[steady] ** 2)),
+        "rest": 1e3 * result.position_error[-1],
+    }
+    for key, expected in SOFAR_FIXED[name].items():
+        assert measured[key] == pytest.approx(expected, rel=0.1), key
+    assert result.failures == 0 and result.velocity_excess <= 1e-12 and result.position_excess <= 1e-12
+    if name == "analytic6":  # the real arm's Jacobian (not the 2020 6-dof DH model) tracks better
+        assert measured["steady_max"] < 0.3
