@@ -1,0 +1,210 @@
+"""The control step (taskctl.controller): timing, integration, saturation, failures, and properties."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from robots import baxter
+from taskctl import HQP, Rows, Solution, Solver, Stack, State, Status, Task
+from taskctl.controller import Controller
+from tasks import standard_stack
+
+ARM = baxter.load("left")
+FRAME = "FramePose[left_gripper]"
+Q0 = np.array([0.0, -0.6, 0.0, 1.2, 0.0, 0.6, 0.0])
+
+settings.register_profile(
+    "controller-properties", max_examples=2000, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+PROPERTIES = settings.get_profile("controller-properties")
+
+
+class ConstantSolver(Solver):
+    """Returns a fixed command (or fails), and records the states it saw."""
+
+    name = "constant"
+
+    def __init__(self, stack: Stack, qdot: np.ndarray, ok: bool = True) -> None:
+        super().__init__(stack)
+        self.qdot, self.fail = qdot, not ok
+        self.states: list[State] = []
+        self.resets = 0
+
+    def solve(self, state: State) -> Solution:
+        self.states.append(state)
+        if self.fail:
+            return Solution.failed(state.model.nq, self.name, "told to fail")
+        return Solution(self.qdot.copy(), Status.OK, self.name)
+
+    def reset(self) -> None:
+        self.resets += 1
+
+
+def holding_stack(q: np.ndarray = Q0) -> Stack:
+    stack = standard_stack(ARM)
+    ARM.update(q)
+    stack.task(FRAME).set_target_from_model(ARM)
+    return stack
+
+
+def test_euler_first_then_trapezoid_and_reset_rearms_euler() -> None:
+    # B17: the 2020 integrator kept the stale previous velocity and skipped the Euler step after a reset.
+    qdot = np.full(7, 0.1)
+    solver = ConstantSolver(holding_stack(), qdot)
+    controller = Controller(solver.stack, solver, ARM, dt_nominal=0.01)
+    first = controller.step(Q0, 5.0)
+    np.testing.assert_allclose(first.q_next, Q0 + 0.01 * qdot)
+    solver.qdot = np.full(7, 0.3)
+    second = controller.step(Q0, 5.02)
+    assert second.dt == pytest.approx(0.02)
+    np.testing.assert_allclose(second.q_next, Q0 + 0.02 * 0.5 * (0.1 + 0.3))
+    np.testing.assert_allclose(solver.states[1].qdot_prev, qdot)
+    controller.reset()
+    assert solver.resets == 1
+    third = controller.step(Q0, 7.0)  # Euler again, nominal dt, no stale velocity
+    assert third.dt == 0.01
+    np.testing.assert_allclose(third.q_next, Q0 + 0.01 * 0.3)
+    np.testing.assert_array_equal(solver.states[2].qdot_prev, np.zeros(7))
+
+
+def test_dt_is_measured_and_bounded() -> None:
+    solver = ConstantSolver(holding_stack(), np.zeros(7))
+    controller = Controller(solver.stack, solver, ARM, dt_nominal=0.01, dt_min=1e-3, dt_max=0.05)
+    assert controller.step(Q0, 1.0).dt == 0.01
+    assert controller.step(Q0, 1.0).dt == 1e-3  # same time stamp
+    assert controller.step(Q0, 1.004).dt == pytest.approx(0.004)
+    assert controller.step(Q0, 9.0).dt == 0.05  # a stall
+    with pytest.raises(ValueError, match="backwards"):
+        controller.step(Q0, 8.0)
+
+
+@pytest.mark.parametrize(
+    ("q", "t"),
+    [(np.full(7, np.nan), 0.0), (np.zeros(6), 0.0), (Q0, float("nan")), (Q0, float("inf")), (Q0, "now")],
+)
+def test_bad_input_raises(q, t) -> None:
+    controller = Controller(holding_stack(), None, ARM)
+    with pytest.raises(ValueError):
+        controller.step(q, t)
+
+
+def test_bad_periods_are_rejected() -> None:
+    with pytest.raises(ValueError):
+        Controller(holding_stack(), None, ARM, dt_nominal=0.5, dt_max=0.1)
+
+
+def test_saturation_and_position_clamp() -> None:
+    solver = ConstantSolver(holding_stack(), 10.0 * ARM.v_max)
+    controller = Controller(solver.stack, solver, ARM)
+    q = ARM.q_max - 1e-3
+    step = controller.step(q, 0.0)
+    np.testing.assert_array_equal(step.qdot, ARM.v_max)
+    np.testing.assert_array_equal(step.q_next, ARM.q_max)
+
+
+def test_a_failed_solve_holds_with_zero_velocity_and_is_counted() -> None:
+    solver = ConstantSolver(holding_stack(), np.full(7, 0.2))
+    controller = Controller(solver.stack, solver, ARM)
+    controller.step(Q0, 0.0)
+    solver.fail = True
+    step = controller.step(Q0, 0.01)
+    assert not step.ok and "told to fail" in step.solution.message
+    np.testing.assert_array_equal(step.qdot, np.zeros(7))
+    np.testing.assert_array_equal(step.q_next, Q0)
+    assert controller.failures == 1 and controller.steps == 2
+    solver.fail = False
+    np.testing.assert_array_equal(controller.step(Q0, 0.02).q_next, Q0 + 0.01 * 0.5 * 0.2)
+
+
+class NanTask(Task):
+    def rows(self, state: State) -> Rows:
+        return Rows.equality(np.eye(state.model.nq), np.full(state.model.nq, np.nan))
+
+
+def test_hqp_failure_on_nan_rows_inside_the_loop_is_safe() -> None:
+    stack = Stack([[NanTask()]])
+    controller = Controller(stack, HQP(stack), ARM)
+    step = controller.step(Q0, 0.0)
+    assert not step.ok and "non-finite" in step.solution.message
+    np.testing.assert_array_equal(step.qdot, np.zeros(7))
+    assert controller.failures == 1
+
+
+def test_readme_example_tracks_a_moving_target() -> None:
+    model = baxter.load("left")
+    q = np.array([0.0, -0.6, 0.0, 1.2, 0.0, 0.6, 0.0])
+    stack = standard_stack(model, q_posture=q)
+    controller = Controller(stack, HQP(stack), model)
+    model.update(q)
+    start = model.frame_pose("left_gripper")
+
+    def target(t: float) -> tuple[pin.SE3, np.ndarray]:
+        offset = np.array([0.0, 0.1 * np.sin(t), 0.05 * t])
+        return pin.SE3(start.rotation, start.translation + offset), np.array(
+            [0, 0.1 * np.cos(t), 0.05, 0, 0, 0]
+        )
+
+    for k in range(300):
+        stack.task(FRAME).set_target(*target(0.01 * k))
+        q = controller.step(q, 0.01 * k).q_next
+    stack.task(FRAME).set_target(*target(3.0))  # q is the integrated position at t = 3 s
+    model.update(q)
+    assert np.linalg.norm(stack.task(FRAME).error(model)) < 1e-4
+    assert controller.failures == 0
+
+
+# --------------------------------------------------------------------------------------------------------
+# Properties: for random q inside the limits and random targets the command respects the velocity limits, the
+# integrated q the position limits, nothing is NaN; a reachable target is tracked exactly (up to damping).
+
+unit = st.floats(0.0, 1.0)
+small = st.floats(-1.0, 1.0)
+STACK = standard_stack(ARM)
+CONTROLLER = Controller(STACK, HQP(STACK), ARM)
+
+
+@PROPERTIES
+@given(
+    st.lists(unit, min_size=7, max_size=7), st.lists(small, min_size=12, max_size=12), st.floats(1e-3, 0.05)
+)
+def test_limits_hold_for_random_states_and_targets(
+    position: list[float], target: list[float], dt: float
+) -> None:
+    q = ARM.q_min + np.asarray(position) * (ARM.q_max - ARM.q_min)
+    ARM.update(q)
+    pose = ARM.frame_pose("left_gripper")
+    values = np.asarray(target)
+    goal = pin.SE3(pin.exp3(values[3:6]) @ pose.rotation, pose.translation + 0.3 * values[:3])
+    STACK.task(FRAME).set_target(goal, np.concatenate([values[6:9], values[9:]]))
+    CONTROLLER.reset()
+    first = CONTROLLER.step(q, 0.0)
+    second = CONTROLLER.step(first.q_next, dt)
+    for step in (first, second):
+        assert step.ok, step.solution.message
+        assert np.all(np.isfinite(step.qdot)) and np.all(np.isfinite(step.q_next))
+        assert np.all(np.abs(step.qdot) <= ARM.v_max)
+        assert np.all(step.q_next >= ARM.q_min) and np.all(step.q_next <= ARM.q_max)
+
+
+@PROPERTIES
+@given(st.lists(unit, min_size=7, max_size=7), st.lists(small, min_size=7, max_size=7))
+def test_a_reachable_target_is_tracked_exactly(position: list[float], direction: list[float]) -> None:
+    # q at least 0.2 rad inside its limits: every bound is then ±v_max, so any |qdot*| ≤ v_max is allowed.
+    q = ARM.q_min + 0.2 + np.asarray(position) * (ARM.q_max - ARM.q_min - 0.4)
+    ARM.update(q)
+    J = ARM.frame_jacobian("left_gripper").copy()
+    qdot_star = 0.5 * ARM.v_max * np.asarray(direction)
+    twist = J @ qdot_star
+    STACK.task(FRAME).set_target(ARM.frame_pose("left_gripper"), twist)
+    CONTROLLER.reset()
+    step = CONTROLLER.step(q, 0.0)
+    assert step.ok
+    # Exact up to the level's damping bias, ≈ λ/σ_min² of the relative error.
+    sigma_min = np.linalg.svd(J, compute_uv=False)[-1]
+    damping = STACK.levels[1].damping
+    tolerance = 1e-9 + 2.0 * damping / sigma_min**2 * np.linalg.norm(twist)
+    assert np.linalg.norm(J @ step.qdot - twist) <= tolerance
