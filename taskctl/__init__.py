@@ -7,5 +7,19 @@ from taskctl.solution import LevelReport, Solution, Solver, Status
 from taskctl.stack import Level, Stack
 from taskctl.task import Limit, Rows, State, Task
 
-__all__ = ["HQP", "Controller", "Level", "LevelReport", "Limit", "RobotModel", "Rows", "Solution", "Solver", "Stack", "State",
-           "Status", "Step", "Task"]
+__all__ = [
+    "HQP",
+    "Controller",
+    "Level",
+    "LevelReport",
+    "Limit",
+    "RobotModel",
+    "Rows",
+    "Solution",
+    "Solver",
+    "Stack",
+    "State",
+    "Status",
+    "Step",
+    "Task",
+]
