@@ -1,0 +1,114 @@
+"""Gravity and rest: gravity magnitude from still data, gravity-free world acceleration, a rest detector.
+
+World frame: z up (ENU for VQF and BROAD). A still accelerometer measures the specific force ``+g·e_z``
+rotated into the sensor frame, so the linear acceleration in the world frame is the *vector* ``R·f − g·e_z``
+(not the 2020 system's per-axis magnitude subtraction, bug B2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from estimators.rotations import quat_rotate
+
+STANDARD_GRAVITY = 9.80665  # m/s²
+
+
+def gravity_magnitude(accel_rest: np.ndarray) -> float:
+    """Local gravity [m/s²]: the mean norm of still accelerometer samples (n, 3) [m/s²].
+
+    Raises:
+        ValueError: no samples or non-finite values.
+    """
+    accel_rest = np.asarray(accel_rest, dtype=float).reshape(-1, 3)
+    if accel_rest.shape[0] == 0 or not np.isfinite(accel_rest).all():
+        raise ValueError("gravity magnitude needs finite rest samples")
+    return float(np.linalg.norm(accel_rest, axis=1).mean())
+
+
+def linear_acceleration(quat: np.ndarray, accel: np.ndarray, gravity: float = STANDARD_GRAVITY) -> np.ndarray:
+    """Gravity-free acceleration (3,) in the world frame [m/s²]: ``R(q)·f − g·e_z``.
+
+    Args:
+        quat: sensor→world orientation ``(w, x, y, z)``.
+        accel: specific force in the sensor frame [m/s²].
+        gravity: gravity magnitude [m/s²].
+    """
+    world = quat_rotate(quat, accel)
+    world[2] -= gravity
+    return world
+
+
+class GravityEstimator:
+    """Online gravity magnitude: the mean accelerometer norm over the rest samples seen so far, starting from
+    a prior (standard gravity, worth ``prior_weight`` samples)."""
+
+    def __init__(self, prior: float = STANDARD_GRAVITY, prior_weight: int = 50) -> None:
+        self._sum = prior * prior_weight
+        self._count = float(prior_weight)
+
+    @property
+    def value(self) -> float:
+        """Current estimate [m/s²]."""
+        return self._sum / self._count
+
+    def update(self, accel: np.ndarray) -> float:
+        """Add one still sample's specific force (3,) [m/s²]; returns the new estimate."""
+        self._sum += float(np.linalg.norm(accel))
+        self._count += 1.0
+        return self.value
+
+
+class RestDetector:
+    """Rest detection with hysteresis; replaces the 2020 system's acceleration-norm clipping.
+
+    A sample is *quiet* when ``|ω| < gyro_threshold`` and ``| |f| − g | < accel_threshold``. Rest begins after
+    ``window`` seconds of quiet samples. It ends at once on a clear violation (either quantity above twice its
+    threshold) and after ``exit_window`` seconds of consecutive non-quiet samples otherwise, so single noise
+    spikes of a still device do not break a rest phase.
+
+    Args:
+        gyro_threshold: [rad/s] (default ≈ 5.7 °/s: hand tremor passes, deliberate rotation does not).
+        accel_threshold: deviation of the specific-force norm from gravity [m/s²].
+        window: quiet time needed to enter rest [s].
+        exit_window: non-quiet time needed to leave rest on small violations [s].
+    """
+
+    def __init__(
+        self,
+        gyro_threshold: float = 0.1,
+        accel_threshold: float = 0.4,
+        window: float = 0.3,
+        exit_window: float = 0.05,
+    ) -> None:
+        self.gyro_threshold = gyro_threshold
+        self.accel_threshold = accel_threshold
+        self.window = window
+        self.exit_window = exit_window
+        self.rest = False
+        self._quiet_since: float | None = None
+        self._loud_since: float | None = None
+
+    def reset(self) -> None:
+        """Forget the history (not at rest; the next sample starts a new window)."""
+        self.rest = False
+        self._quiet_since = None
+        self._loud_since = None
+
+    def update(
+        self, t: float, gyro: np.ndarray, accel: np.ndarray, gravity: float = STANDARD_GRAVITY
+    ) -> bool:
+        """Feed one sample (time [s], gyro [rad/s], specific force [m/s²]); returns whether at rest."""
+        rate = float(np.sqrt(gyro @ gyro)) / self.gyro_threshold
+        deviation = abs(float(np.sqrt(accel @ accel)) - gravity) / self.accel_threshold
+        loudness = max(rate, deviation)  # < 1: quiet; > 2: clear motion
+        if loudness < 1.0:
+            self._loud_since = None
+            self._quiet_since = t if self._quiet_since is None else self._quiet_since
+            self.rest = self.rest or t - self._quiet_since >= self.window
+            return self.rest
+        self._quiet_since = None
+        self._loud_since = t if self._loud_since is None else self._loud_since
+        if loudness > 2.0 or t - self._loud_since >= self.exit_window:
+            self.rest = False
+        return self.rest
