@@ -48,7 +48,7 @@ def test_track_from_neutral_kinematic(tmp_path: Path) -> None:
     assert _track(tmp_path, ref, "--kinematic") == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert tuple(summary) == SUMMARY_KEYS
-    assert summary["pos_err_max_m"] < 5e-4  # the CSV's piecewise-linear twist at 50 Hz vs the arc
+    assert summary["pos_err_max_m"] < 1.5e-3  # the onset transient of the trapezoidal integration
     assert summary["pos_err_steady_max_m"] < 2e-4
     assert summary["pos_limit_violations"] == 0 and summary["vel_limit_violations"] == 0
 

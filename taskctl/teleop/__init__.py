@@ -5,7 +5,7 @@ from taskctl.teleop.joint_log import JointLog, JointLogWriter, LogRow, read_join
 from taskctl.teleop.loop import LoopStats, RateLoop
 from taskctl.teleop.session import HELP, Command, Session, SessionState, Sink, Tracker
 from taskctl.teleop.sources import HalfCircle, SofarMat, SourceError, Trajectory, make_source
-from taskctl.teleop.tracker import StackTracker
+from taskctl.teleop.tracker import ControllerTracker
 
 __all__ = [
     "HELP",
@@ -21,7 +21,7 @@ __all__ = [
     "Sink",
     "SofarMat",
     "SourceError",
-    "StackTracker",
+    "ControllerTracker",
     "Tracker",
     "Trajectory",
     "make_source",

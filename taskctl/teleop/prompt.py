@@ -20,7 +20,7 @@ from taskctl.teleop.loop import RateLoop
 from taskctl.teleop.session import HELP, Session, SessionState
 from taskctl.teleop.sources import SourceError, make_source
 from taskctl.teleop.track import RATE_HZ, add_common_arguments, parse_q
-from taskctl.teleop.tracker import StackTracker
+from taskctl.teleop.tracker import ControllerTracker
 
 
 def read_commands(session: Session, stream: TextIO) -> None:
@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         q0 = baxter.neutral() if args.q0 is None else parse_q(args.q0, model)
         make_source(args.source, model, q0)  # fail before opening anything
-        tracker = StackTracker(model, args.solver, period=1.0 / args.rate)
+        tracker = ControllerTracker(model, args.solver, period=1.0 / args.rate)
         sim = MujocoSim(model, baxter.mujoco_model(), 1.0 / args.rate, args.kinematic, viewer=args.viewer)
     except (SourceError, ValueError, KeyError, RuntimeError) as exc:
         print(f"taskctl teleop: error: {exc}", file=sys.stderr)

@@ -21,7 +21,7 @@ from taskctl.teleop.joint_log import JointLogWriter, read_joint_log
 from taskctl.teleop.loop import LoopStats, RateLoop
 from taskctl.teleop.session import Session
 from taskctl.teleop.sources import SourceError, Trajectory
-from taskctl.teleop.tracker import StackTracker
+from taskctl.teleop.tracker import ControllerTracker
 
 RATE_HZ = 100.0
 
@@ -49,7 +49,7 @@ def run_headless(
     """Play a finite source to its end on the MuJoCo Baxter (virtual clock at ``rate`` Hz), from ``q0`` [rad].
     Every error in the summary is measured on the simulated robot."""
     sim = MujocoSim(model, baxter.mujoco_model(), period=1.0 / rate, kinematic=kinematic, video=video)
-    tracker = StackTracker(model, solver, period=1.0 / rate)
+    tracker = ControllerTracker(model, solver, period=1.0 / rate)
     with JointLogWriter(log_path, model.joint_names) as log:
         session = Session(model, tracker, sim, make_source, q0, log=log, exit_when_done=True)
         session.command("start")
