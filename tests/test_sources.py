@@ -190,3 +190,82 @@ def test_bad_sofar_folders_fail_with_one_clear_message(
     (tmp_path / "wg1halfcircle.mat").write_bytes(b"MATLAB 5.0 MAT-file, corrupt" + bytes(200))
     with pytest.raises(SourceError, match="cannot read variable 'wg1'"):
         make_source(f"sofar-mat:{tmp_path}", model)
+
+
+def _turning_phone(path: Path) -> Path:
+    """A level phone at rest, turning about the vertical at 0.3 rad/s for 1 s < t < 3 s (100 Hz)."""
+    from estimators import Recording, write_imu_csv
+
+    t = np.arange(400) * 0.01
+    rate = np.where((t > 1.0) & (t < 3.0), 0.3, 0.0)
+    angle = np.cumsum(rate) * 0.01
+    gyro = np.c_[np.zeros((400, 2)), rate]
+    accel = np.tile([0.0, 0.0, 9.80665], (400, 1))
+    quat = np.c_[np.cos(angle / 2), np.zeros((400, 2)), np.sin(angle / 2)]
+    write_imu_csv(path, Recording.from_arrays("phone", t, gyro, accel, quat=quat))
+    return path
+
+
+def test_replay_turns_the_reference_with_the_device(tmp_path: Path) -> None:
+    from robots import baxter
+
+    model = baxter.load()
+    q0 = baxter.neutral()
+    source = make_source(f"replay:{_turning_phone(tmp_path / 'imu.csv')}", model, q0)
+    assert source.duration == pytest.approx(3.99)
+    model.update(q0)
+    start = model.frame_pose("left_gripper")
+    first = source.at(0.0)
+    np.testing.assert_allclose(first.pose.homogeneous, start.homogeneous)  # aligned at the first sample
+    for t, angle in [(0.5, 0.0), (2.0, 0.3), (3.9, 0.6)]:
+        ref = source.at(t)
+        turned = pin.log3(ref.pose.rotation @ start.rotation.T)
+        assert np.linalg.norm(turned) == pytest.approx(angle, abs=5e-3)
+        np.testing.assert_allclose(ref.pose.translation, start.translation)  # clutch released: no translation
+        assert np.linalg.norm(ref.twist[3:]) == pytest.approx(0.3 if 1.0 < t < 3.0 else 0.0, abs=5e-3)
+
+
+def test_replay_calibration_and_clutch(tmp_path: Path) -> None:
+    from robots import baxter
+
+    model = baxter.load()
+    source = make_source(f"replay:{_turning_phone(tmp_path / 'imu.csv')}", model)
+    assert source.calibrate(pin.SE3.Identity()) == "no IMU sample yet: start the session first"
+    source.at(0.5)
+    other = pin.SE3(pin.exp3(np.array([0.0, 0.5, 0.0])), np.array([0.7, 0.4, 0.2]))
+    assert source.calibrate(other).startswith("calibrated")
+    ref = source.at(0.6)
+    np.testing.assert_allclose(ref.pose.translation, other.translation)
+    np.testing.assert_allclose(ref.pose.rotation, other.rotation, atol=1e-6)
+    assert source.clutch(True).startswith("clutch engaged") and source.pipeline.translation.engaged
+    assert source.clutch(False).startswith("clutch released") and not source.pipeline.translation.engaged
+
+
+def test_replay_of_the_2020_phone_output(shared_data: Path) -> None:
+    from robots import baxter
+
+    source = make_source(f"replay:{shared_data / 'sofar'}", baxter.load(), baxter.neutral())
+    refs = [source.at(t) for t in np.arange(0.0, source.duration, 0.05)]
+    assert all(r is not None and np.all(np.isfinite(r.pose.homogeneous)) for r in refs)
+
+
+@pytest.mark.parametrize(
+    ("name", "content", "message"),
+    [
+        ("missing.csv", None, "no such file"),
+        ("imu.csv", "t,gx,gy\n0,1,2\n", "missing column"),
+        ("trip.bag", "not a bag at all" * 10, "replay: .*trip.bag: File magic is invalid"),
+        ("trip.json", "{not json", "replay: .*trip.json: Expecting property name"),
+    ],
+)
+def test_bad_recordings_fail_with_one_clear_message(
+    tmp_path: Path, name: str, content: str | None, message: str
+) -> None:
+    from robots import baxter
+
+    path = tmp_path / name
+    if content is not None:
+        path.write_text(content)
+    with pytest.raises(SourceError, match=message) as info:
+        make_source(f"replay:{path}", baxter.load())
+    assert "\n" not in str(info.value)

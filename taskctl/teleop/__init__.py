@@ -4,7 +4,7 @@ and the commands ``taskctl demo``, ``taskctl track``, ``taskctl teleop`` and ``t
 from taskctl.teleop.joint_log import JointLog, JointLogWriter, LogRow, read_joint_log
 from taskctl.teleop.loop import LoopStats, RateLoop
 from taskctl.teleop.session import HELP, Command, Session, SessionState, Sink, Tracker
-from taskctl.teleop.sources import HalfCircle, SofarMat, SourceError, Trajectory, make_source
+from taskctl.teleop.sources import HalfCircle, Replay, SofarMat, SourceError, Trajectory, make_source
 from taskctl.teleop.tracker import ControllerTracker
 
 __all__ = [
@@ -16,6 +16,7 @@ __all__ = [
     "LogRow",
     "LoopStats",
     "RateLoop",
+    "Replay",
     "Session",
     "SessionState",
     "Sink",

@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.io import loadmat
 
+from estimators import Pipeline, PipelineConfig, Recording, read_recording
 from robots.baxter.dh import DH_BASE_IN_WORLD, DH_EE_IN_GRIPPER
 from taskctl.model import RobotModel
 from taskctl.reference import Reference, ReferenceSource
@@ -264,6 +265,68 @@ class SofarMat:
         return Reference(t, self.poses[k], self.twists[k].copy(), self.accels[k].copy())
 
 
+class Replay:
+    """An IMU recording (project CSV, ROS bag, Sensor Logger JSON, the 2020 output folder, BROAD HDF5) played
+    through ``estimators.Pipeline`` on the recording's own timestamps.
+
+    The device is taken as aligned with the end effector at the first sample (the pipeline is calibrated
+    there with ``start``, the frame's start pose); the ``calibration`` command re-aligns it with the current
+    end-effector pose at any time. Translation follows the device only while the clutch is engaged (``clutch
+    on``); released, the reference position holds. The pipeline rejects and counts bad samples.
+
+    Args:
+        recording: the validated recording.
+        start: the tracked frame's pose at the start configuration (base frame).
+        pipeline: the estimator pipeline (default: VQF orientation at the recording's sample period).
+    """
+
+    def __init__(self, recording: Recording, start: pin.SE3, pipeline: Pipeline | None = None) -> None:
+        self.recording = recording
+        self.start = pin.SE3(start)
+        self.pipeline = pipeline or Pipeline(PipelineConfig(sample_period=recording.sample_period))
+        self.samples = list(recording.samples())
+        self.t0 = float(recording.t[0])
+        self.duration = float(recording.t[-1] - self.t0)
+        self._next = 0
+        self._last: Reference | None = None
+
+    @classmethod
+    def from_file(cls, path: str | Path, start: pin.SE3) -> Replay:
+        """Read a recording (format by extension, see ``estimators.read_recording``); ``SourceError`` on a
+        missing, unreadable or corrupt file."""
+        try:
+            recording = read_recording(path)
+        except Exception as exc:  # noqa: BLE001 - readers of bags and JSON raise many kinds; one message
+            raise SourceError(
+                f"replay: {exc}" if str(path) in str(exc) else f"replay: {path}: {exc}"
+            ) from None
+        return cls(recording, start)
+
+    def at(self, t: float) -> Reference | None:
+        t = _check_time(t)
+        while self._next < len(self.samples) and self.samples[self._next].t - self.t0 <= t + 1e-9:
+            sample = self.samples[self._next]
+            self._next += 1
+            reference = self.pipeline.update(sample)
+            if self._next == 1:  # aligned at the first sample: the reference is the start pose, at rest
+                self.pipeline.calibrate(self.start)
+                reference = Reference(sample.t - self.t0, self.start) if reference is None else reference
+            self._last = reference
+        return self._last
+
+    def calibrate(self, ee_pose: pin.SE3) -> str:
+        if self.pipeline.orientation is None:
+            return "no IMU sample yet: start the session first"
+        self.pipeline.calibrate(ee_pose)
+        return "calibrated: the device is now aligned with the end effector"
+
+    def clutch(self, engaged: bool) -> str:
+        self.pipeline.clutch(engaged)
+        return (
+            "clutch engaged: translation follows the device" if engaged else "clutch released: position holds"
+        )
+
+
 def make_source(spec: str, model: RobotModel, q0: np.ndarray | None = None) -> ReferenceSource:
     """Build a source from its spec (see the module docstring). ``q0`` [rad] is the start configuration
     (default: the model's neutral one). Raises ``SourceError`` with one clear message for bad input."""
@@ -273,9 +336,10 @@ def make_source(spec: str, model: RobotModel, q0: np.ndarray | None = None) -> R
         return HalfCircle.from_model(model, q0)
     if kind == "trajectory" and arg:
         return Trajectory.from_csv(arg)
-    if kind == "sofar-mat" and arg:
+    if kind in ("sofar-mat", "replay") and arg:
         model.update(q0)
-        return SofarMat.from_dir(arg, model.frame_pose(EE_FRAME))
+        start = model.frame_pose(EE_FRAME)
+        return SofarMat.from_dir(arg, start) if kind == "sofar-mat" else Replay.from_file(arg, start)
     raise SourceError(
         f"unknown source {spec!r}; use halfcircle, trajectory:FILE, sofar-mat:DIR or replay:FILE"
     )
