@@ -60,18 +60,18 @@ class GravityEstimator:
 
 
 class RestDetector:
-    """Rest detection with hysteresis; replaces the 2020 system's acceleration-norm clipping.
+    """Rest detection; replaces the 2020 system's acceleration-norm clipping.
 
     A sample is *quiet* when ``|ω| < gyro_threshold`` and ``| |f| − g | < accel_threshold``. Rest begins after
-    ``window`` seconds of quiet samples. It ends at once on a clear violation (either quantity above twice its
-    threshold) and after ``exit_window`` seconds of consecutive non-quiet samples otherwise, so single noise
-    spikes of a still device do not break a rest phase.
+    ``window`` seconds of quiet samples and ends at the first non-quiet sample (so no motion onset is missed).
+    A still device's noise spike is forgiven: when quiet returns within ``spike_time`` of the end of a rest,
+    rest resumes at once instead of waiting a new window.
 
     Args:
         gyro_threshold: [rad/s] (default ≈ 5.7 °/s: hand tremor passes, deliberate rotation does not).
         accel_threshold: deviation of the specific-force norm from gravity [m/s²].
         window: quiet time needed to enter rest [s].
-        exit_window: non-quiet time needed to leave rest on small violations [s].
+        spike_time: the longest non-quiet interruption a rest resumes after [s].
     """
 
     def __init__(
@@ -79,36 +79,38 @@ class RestDetector:
         gyro_threshold: float = 0.1,
         accel_threshold: float = 0.4,
         window: float = 0.3,
-        exit_window: float = 0.05,
+        spike_time: float = 0.05,
     ) -> None:
         self.gyro_threshold = gyro_threshold
         self.accel_threshold = accel_threshold
         self.window = window
-        self.exit_window = exit_window
+        self.spike_time = spike_time
         self.rest = False
         self._quiet_since: float | None = None
-        self._loud_since: float | None = None
+        self._rest_ended: float | None = None
 
     def reset(self) -> None:
         """Forget the history (not at rest; the next sample starts a new window)."""
         self.rest = False
         self._quiet_since = None
-        self._loud_since = None
+        self._rest_ended = None
 
     def update(
         self, t: float, gyro: np.ndarray, accel: np.ndarray, gravity: float = STANDARD_GRAVITY
     ) -> bool:
         """Feed one sample (time [s], gyro [rad/s], specific force [m/s²]); returns whether at rest."""
-        rate = float(np.sqrt(gyro @ gyro)) / self.gyro_threshold
-        deviation = abs(float(np.sqrt(accel @ accel)) - gravity) / self.accel_threshold
-        loudness = max(rate, deviation)  # < 1: quiet; > 2: clear motion
-        if loudness < 1.0:
-            self._loud_since = None
-            self._quiet_since = t if self._quiet_since is None else self._quiet_since
-            self.rest = self.rest or t - self._quiet_since >= self.window
-            return self.rest
-        self._quiet_since = None
-        self._loud_since = t if self._loud_since is None else self._loud_since
-        if loudness > 2.0 or t - self._loud_since >= self.exit_window:
+        quiet = (
+            float(gyro @ gyro) < self.gyro_threshold**2
+            and abs(float(np.sqrt(accel @ accel)) - gravity) < self.accel_threshold
+        )
+        if not quiet:
+            if self.rest:
+                self._rest_ended = t
             self.rest = False
+            self._quiet_since = None
+            return False
+        if self._quiet_since is None:
+            self._quiet_since = t
+        spike = self._rest_ended is not None and t - self._rest_ended <= self.spike_time
+        self.rest = self.rest or spike or t - self._quiet_since >= self.window
         return self.rest

@@ -38,7 +38,9 @@ class TranslationFilter:
         accel_noise: white-noise density of the gravity-free acceleration [m/s²/√Hz] (sensor noise plus
             tilt-error leakage of gravity).
         zupt_sigma: velocity σ of the zero-velocity update at rest [m/s].
-        leak_time: velocity decay time constant [s] (``inf`` disables the leak).
+        leak_time: velocity decay time constant [s] (``inf`` disables the leak). It bounds the velocity
+            runaway of a constant acceleration error to ``error·leak_time``; shorter leaks also shrink true
+            strokes (see ``taskctl bench estimate``).
         max_step: a longer time step [s] is a gap: the velocity is reset instead of integrated.
     """
 
@@ -46,7 +48,7 @@ class TranslationFilter:
         self,
         accel_noise: float = 0.05,
         zupt_sigma: float = 1e-3,
-        leak_time: float = 2.0,
+        leak_time: float = 10.0,
         max_step: float = 0.1,
     ) -> None:
         self.accel_noise = accel_noise
