@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import robots.baxter as baxter
+from taskctl.controller import Controller
 from taskctl.model import RobotModel
 from taskctl.reference import Reference, ReferenceSource
 from taskctl.solution import Solver
@@ -59,7 +60,7 @@ class LoopResult:
     position_error: np.ndarray
     orientation_error: np.ndarray
     velocity_excess: float
-    position_excess: float
+    bound_excess: float
     failures: int
     solvers_used: set[str]
     target_travel: float
@@ -89,41 +90,35 @@ class QuinticTarget:
 
 
 def track(
-    solver: Solver,
-    stack: Stack,
-    model: RobotModel,
-    source: ReferenceSource,
-    q0: np.ndarray,
-    dt: float = 0.01,
-    trapezoid: bool = False,
+    solver: Solver, stack: Stack, model: RobotModel, source: ReferenceSource, q0: np.ndarray, dt: float = 0.01
 ) -> LoopResult:
-    """Run ``solver`` on ``stack`` following ``source`` from ``q0`` for ``source.duration`` s at ``dt``.
-
-    Integration: Euler (with which the hard position bounds keep q inside its limits), or with ``trapezoid``
-    the 2020 integrator (Euler first, then trapezoid, clamped to the limits; the excess is measured before
-    the clamp).
-    """
+    """Drive ``solver`` with the project's :class:`~taskctl.controller.Controller` (saturation, Euler then
+    trapezoid integration, clamp to the position limits) along ``source`` from ``q0``, one tick every ``dt``
+    for ``source.duration`` s. ``bound_excess`` is how far the solver's command left the stack's hard bounds
+    of its tick (the controller's clamp would hide a position-limit violation of q itself)."""
     task = stack.task(TASK)
+    controller = Controller(stack, solver, model, dt_nominal=dt)
     q, qdot = np.asarray(q0, dtype=float).copy(), np.zeros(model.nq)
     steps = int(round(source.duration / dt))
     errors = np.empty((steps, 2))
-    velocity_excess = position_excess = 0.0
-    failures, used = 0, set()
+    velocity_excess = bound_excess = 0.0
+    used = set()
     start = source.at(0.0).pose.translation
     for k in range(steps):
         task.set_target(source.at(k * dt))
-        solution = solver.solve(make_state(model, q, dt, qdot))
-        failures += not solution.ok
-        used.add(solution.solver)
+        step = controller.step(q, k * dt)
+        used.add(step.solution.solver)
         error = task.error(model)
         errors[k] = np.linalg.norm(error[:3]), np.linalg.norm(error[3:])
-        velocity_excess = max(velocity_excess, float(np.max(np.abs(solution.qdot) - model.v_max)))
-        q_next = q + dt * (0.5 * (solution.qdot + qdot) if trapezoid and k > 0 else solution.qdot)
-        excess = np.maximum(model.q_min - q_next, q_next - model.q_max)
-        position_excess = max(position_excess, float(excess.max()))
-        q, qdot = np.clip(q_next, model.q_min, model.q_max), solution.qdot
+        velocity_excess = max(velocity_excess, float(np.max(np.abs(step.solution.qdot) - model.v_max)))
+        lower, upper = stack.bounds(State(model, q, qdot, step.dt))
+        excess = np.maximum(lower - step.solution.qdot, step.solution.qdot - upper)
+        bound_excess = max(bound_excess, float(excess.max()))
+        q, qdot = step.q_next, step.qdot
     travel = float(np.linalg.norm(task.target.translation - start))
-    return LoopResult(errors[:, 0], errors[:, 1], velocity_excess, position_excess, failures, used, travel)
+    return LoopResult(
+        errors[:, 0], errors[:, 1], velocity_excess, bound_excess, controller.failures, used, travel
+    )
 
 
 def closed_loop(

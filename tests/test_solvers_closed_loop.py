@@ -26,7 +26,7 @@ def _registry(name: str):
 def test_converges_below_a_millimetre_and_a_milliradian_at_rest(name: str) -> None:
     result = closed_loop(_registry(name))
     assert result.failures == 0
-    assert result.velocity_excess <= 1e-12 and result.position_excess <= 1e-12
+    assert result.velocity_excess <= 1e-12 and result.bound_excess <= 1e-12
     assert result.position_error[-1] < 1e-3 and result.orientation_error[-1] < 1e-3
     # while moving the CLIK laws lag by well under a centimetre / 10 mrad (measured: 0.2–0.5 mm)
     assert result.position_error.max() < 5e-3 and result.orientation_error.max() < 5e-3
@@ -37,7 +37,7 @@ def test_jacobian_transpose_moves_and_keeps_converging_at_rest() -> None:
     # reach 1 mm in seconds (measured: 12 mm after 3 s of rest, 2 mm after 30 s): check it follows, settles.
     result = closed_loop(_registry("jtranspose"), rest=3.0)
     assert result.failures == 0
-    assert result.velocity_excess <= 1e-12 and result.position_excess <= 1e-12
+    assert result.velocity_excess <= 1e-12 and result.bound_excess <= 1e-12
     stop = 200  # end of the motion
     assert result.target_travel > 0.2 and result.position_error.max() < 0.1 * result.target_travel
     assert result.position_error[-1] < 0.7 * result.position_error[stop]
@@ -79,7 +79,7 @@ def test_weighter_falls_back_mid_motion_and_keeps_tracking(raises: bool) -> None
     assert result.failures == 0 and result.solvers_used == {"icat-ik1-minvel", "analytic6"}
     assert weighter.fallbacks == 300 and weighter.used == {"icat-ik1-minvel": 100, "analytic6": 300}
     assert result.position_error[-1] < 1e-3 and result.orientation_error[-1] < 1e-3
-    assert result.velocity_excess <= 1e-12 and result.position_excess <= 1e-12
+    assert result.velocity_excess <= 1e-12 and result.bound_excess <= 1e-12
 
 
 @pytest.mark.parametrize("name", [*EXACT, "jtranspose"])
@@ -90,7 +90,7 @@ def test_target_beyond_a_joint_limit_never_violates_it(name: str) -> None:
     offset[0] = 1.70168 + 0.4
     result = closed_loop(_registry(name), offset=offset)
     assert result.failures == 0
-    assert result.velocity_excess <= 1e-12 and result.position_excess <= 1e-12
+    assert result.velocity_excess <= 1e-12 and result.bound_excess <= 1e-12
     if name.startswith("icat"):
         assert result.position_error[-1] < 0.05
 
@@ -118,7 +118,7 @@ def test_recorded_half_circle_reproduces_the_2020_reference_numbers(name: str, s
     stack = standard_stack(model, q_posture=q0)
     model.update(q0)
     source = SofarMat.from_dir(shared_data / "sofar", model.frame_pose(FRAME))
-    result = track(solvers.make(name, stack), stack, model, source, q0, trapezoid=True)
+    result = track(solvers.make(name, stack), stack, model, source, q0)
     t = np.arange(len(result.position_error)) * 0.01
     onset, steady = (t >= 1.0) & (t < 1.5), (t >= 1.5) & (t <= 4.95)
     measured = {
@@ -130,6 +130,6 @@ def test_recorded_half_circle_reproduces_the_2020_reference_numbers(name: str, s
     }
     for key, expected in SOFAR_FIXED[name].items():
         assert measured[key] == pytest.approx(expected, rel=0.1), key
-    assert result.failures == 0 and result.velocity_excess <= 1e-12 and result.position_excess <= 1e-12
+    assert result.failures == 0 and result.velocity_excess <= 1e-12 and result.bound_excess <= 1e-12
     if name == "analytic6":  # the real arm's Jacobian (not the 2020 6-dof DH model) tracks better
         assert measured["steady_max"] < 0.3
