@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--viewer", action="store_true", help="open MuJoCo's viewer (needs a display)")
     parser.add_argument("--q0", default=None, help="start configuration Q1,…,Q7 [rad] (default: neutral)")
     parser.add_argument("--limits", default="urdf", choices=sorted(baxter.LIMIT_SETS), help="joint limit set")
-    parser.add_argument("--rate", type=float, default=RATE_HZ, help="control rate [Hz]")
+    parser.add_argument("--rate", type=_positive, default=RATE_HZ, help="control rate [Hz]")
     parser.add_argument("--log", type=Path, default=Path("out/teleop/log.csv"), help="joint log CSV")
 
 
@@ -77,6 +77,13 @@ def run(args: argparse.Namespace) -> int:
         flush=True,
     )
     return 0
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive rate in Hz, got {text}")
+    return value
 
 
 def _say(message: str) -> None:
