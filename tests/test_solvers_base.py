@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 from solver_cases import TASK, FixedRows, arm_stack, make_state
 
 from taskctl.solution import Status
+from taskctl.solvers import make
 from taskctl.solvers.base import ClosedFormSolver, check_state, clamp, pose_rows, pose_tasks
 from taskctl.stack import Stack
-from taskctl.task import State
+from taskctl.task import Rows, State, Task
 from tasks import FramePose, MinJointVelocity
 
 
@@ -88,3 +91,23 @@ def test_pose_rows_needs_a_six_dimensional_pose_task() -> None:
         pose_rows(orientation, state)
     with pytest.raises(ValueError, match="6-D pose task"):
         pose_rows(FixedRows(), state)
+
+
+@dataclass
+class BrokenPose(Task):
+    """A pose task whose Jacobian went non-finite (e.g. a corrupted model)."""
+
+    frame: str = "left_gripper"
+
+    def rows(self, state: State) -> Rows:
+        J = np.full((6, 7), np.nan)
+        return Rows.equality(J, np.zeros(6), error=np.zeros(6), jacobian=J, feedforward=np.zeros(6))
+
+
+@pytest.mark.parametrize("name", ["icat", "icat-ik1-minvel", "analytic6", "jtranspose"])
+def test_non_finite_jacobian_fails_cleanly(name: str) -> None:
+    model, q0, _ = arm_stack()
+    stack = Stack([[BrokenPose()], [MinJointVelocity()]])
+    solution = make(name, stack).solve(make_state(model, q0))
+    assert solution.status is Status.FAILED and "non-finite" in solution.message
+    np.testing.assert_array_equal(solution.qdot, np.zeros(7))
