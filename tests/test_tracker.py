@@ -91,3 +91,26 @@ def test_solver_trouble_holds_position(model: RobotModel, solver: object, status
 def test_unknown_solver_is_refused(model: RobotModel) -> None:
     with pytest.raises(ValueError, match="unknown solver 'nope'"):
         ControllerTracker(model, "nope")
+
+
+def test_drives_a_callback_sink_through_a_session(model: RobotModel) -> None:
+    """The README's own-robot example: every tick reaches the user's callback, the sweep is tracked."""
+    from taskctl.sim import CallbackSink
+    from taskctl.teleop import RateLoop, Session, make_source
+
+    sent: list[np.ndarray] = []
+    session = Session(
+        model,
+        ControllerTracker(model, "hqp"),
+        CallbackSink(model, lambda q, qd, t: sent.append(q)),
+        lambda q0: make_source("halfcircle", model, q0),
+        baxter.neutral(),
+        exit_when_done=True,
+    )
+    session.command("start")
+    stats = RateLoop(100.0, realtime=False).run(session.tick)
+    assert len(sent) == stats.ticks  # the reset at construction, then one per tick but the closing one
+    final = _pose(model, sent[-1])
+    target = make_source("halfcircle", model, baxter.neutral()).at(10.0).pose
+    assert np.linalg.norm(final.translation - target.translation) < 1e-4
+    assert session.failures == 0
