@@ -20,8 +20,10 @@ Levels with zero damping get a 1e-12 floor so that the normal equations stay pos
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.linalg import lapack
@@ -62,20 +64,20 @@ class LevelRows:
             rows = task.rows(state)
             _check(task.name, rows, n)
             if rows.lower is rows.upper:
-                eq.append((rows.A, rows.lower, np.full(rows.m, weight)))
+                eq.append((rows.A, rows.lower, _weights(weight, rows.m)))
                 continue
             is_eq = rows.lower == rows.upper
             if is_eq.any():
                 keep = ~is_eq
-                eq.append((rows.A[is_eq], rows.lower[is_eq], np.full(int(is_eq.sum()), weight)))
+                eq.append((rows.A[is_eq], rows.lower[is_eq], _weights(weight, int(is_eq.sum()))))
                 ineq.append(
-                    (rows.A[keep], rows.lower[keep], rows.upper[keep], np.full(int(keep.sum()), weight))
+                    (rows.A[keep], rows.lower[keep], rows.upper[keep], _weights(weight, int(keep.sum())))
                 )
             else:
-                ineq.append((rows.A, rows.lower, rows.upper, np.full(rows.m, weight)))
+                ineq.append((rows.A, rows.lower, rows.upper, _weights(weight, rows.m)))
         E, b, e_weight = _concat(eq, n, 2)
         C, lower, upper, c_weight = _concat(ineq, n, 3)
-        joint_c = len(ineq) == 1 and C.shape == (n, n) and np.array_equal(C, np.eye(n))
+        joint_c = len(ineq) == 1 and C.shape == (n, n) and bool((_identity(n) == C).all())
         levels = cls(E, b, e_weight, C, lower, upper, c_weight, joint_c)
         if not levels.finite():
             raise ValueError(f"non-finite rows in level {[t.name for t, _ in level.tasks]}")
@@ -84,25 +86,27 @@ class LevelRows:
     def finite(self) -> bool:
         """True when every matrix entry and equality value is finite and every inequality has lower ≤ upper
         (NaN fails), with no +inf lower or −inf upper."""
-        ok = np.isfinite(self.E).all() and np.isfinite(self.b).all()
-        if self.C.shape[0]:
-            ok = ok and np.isfinite(self.C).all() and (self.lower <= self.upper).all()
-            ok = ok and (self.lower < np.inf).all() and (self.upper > -np.inf).all()
-        return bool(ok)
+        # A sum is non-finite when any term is NaN or ±inf (or the sum overflows: junk rows anyway).
+        ok = math.isfinite(self.E.sum() + self.b.sum())
+        if ok and self.C.shape[0]:
+            ok = math.isfinite(self.C.sum()) and self.lower.max() < np.inf and self.upper.min() > -np.inf
+            ok = ok and bool((self.lower <= self.upper).all())
+        return ok
 
     def report(self, x: np.ndarray, tol: float, time_us: float) -> LevelReport:
         """Residual, largest slack and active inequality rows at ``x``."""
-        eq = np.abs(self.E @ x - self.b)
-        residual = float(self.e_weight @ (eq * eq))
-        slack = eq.max(initial=0.0)
-        active = 0
+        residual, slack, active = 0.0, 0.0, 0
+        if self.E.shape[0]:
+            eq = self.E @ x - self.b
+            residual = float(self.e_weight @ (eq * eq))
+            slack = float(np.abs(eq).max())
         if self.C.shape[0]:
             Cx = self.C @ x
             ineq = np.maximum(self.lower - Cx, 0.0) + np.maximum(Cx - self.upper, 0.0)
             residual += float(self.c_weight @ (ineq * ineq))
-            slack = max(slack, ineq.max())
+            slack = max(slack, float(ineq.max()))
             active = int(((Cx <= self.lower + tol) | (Cx >= self.upper - tol)).sum())
-        return LevelReport(residual, float(slack), active, Status.OK, time_us)
+        return LevelReport(residual, slack, active, Status.OK, time_us)
 
 
 def _check(name: str, rows: Rows, n: int) -> None:
@@ -112,10 +116,32 @@ def _check(name: str, rows: Rows, n: int) -> None:
         raise ValueError(f"task {name}: rows of shapes {shapes} for {n} joints")
 
 
+@lru_cache(maxsize=8)
+def _identity(n: int) -> np.ndarray:
+    return np.eye(n)
+
+
+@lru_cache(maxsize=8)
+def _empty_rows(n: int) -> np.ndarray:
+    return np.zeros((0, n))
+
+
+_EMPTY = np.zeros(0)
+_EMPTY.flags.writeable = False
+
+
+@lru_cache(maxsize=256)
+def _weights(weight: float, m: int) -> np.ndarray:
+    """A read-only vector of m copies of a task weight."""
+    values = np.full(m, weight)
+    values.flags.writeable = False
+    return values
+
+
 def _concat(parts: list[tuple[np.ndarray, ...]], n: int, vectors: int) -> tuple[np.ndarray, ...]:
     """Concatenate ``(A, v1, …)`` row blocks; empty ``(0×n, …)`` arrays when there are none."""
     if not parts:
-        return (np.zeros((0, n)), *(np.zeros(0) for _ in range(vectors)))
+        return (_empty_rows(n), *(_EMPTY,) * vectors)
     if len(parts) == 1:
         return parts[0]
     return tuple(np.concatenate(items) for items in zip(*parts, strict=True))
@@ -210,8 +236,9 @@ class _Cascade:
         self.x = np.zeros(n)
         self.Z: np.ndarray | None = None
         self.lo, self.hi = box_lo, box_hi
-        self.G = np.zeros((0, n))
-        self.G_lo = self.G_hi = np.zeros(0)
+        self.lo_tol, self.hi_tol = box_lo - tol, box_hi + tol
+        self.G = _empty_rows(n)
+        self.G_lo = self.G_hi = _EMPTY
         self.tol, self.rank_tol = tol, rank_tol
 
     def solve_level(
@@ -225,12 +252,18 @@ class _Cascade:
         if r == 0:
             return used
         Ez = rows.E if Z is None else rows.E @ Z
-        H = Ez.T @ (rows.e_weight[:, None] * Ez)
-        H.flat[:: r + 1] += damping
-        grad = Ez.T @ (rows.e_weight * (rows.b - rows.E @ x)) - damping * (x if Z is None else Z.T @ x)
-        _, dz, info = lapack.dposv(H, grad)
+        if Ez.shape[0]:  # normal equations (Zᵀ Eᵀ W E Z + λ I) dz = Zᵀ Eᵀ W (b − E x) − λ Zᵀ x
+            H = Ez.T @ (rows.e_weight[:, None] * Ez)
+            H.flat[:: r + 1] += damping
+            grad = Ez.T @ (rows.e_weight * (rows.b - rows.E @ x)) - damping * (x if Z is None else Z.T @ x)
+            _, dz, info = lapack.dposv(H, grad)
+        else:  # damping only: the step removes x's free component
+            dz, info = -(x if Z is None else Z.T @ x), 0
+            H = grad = None
         candidate = x + (dz if Z is None else Z @ dz)
         if info != 0 or not closed_form or not self._feasible(candidate, rows):
+            if H is None:
+                H, grad = damping * np.eye(r), damping * dz
             for used, backend in enumerate(backends):  # noqa: B007 - the index is returned
                 dz = self._solve_qp(rows, H, grad, backend)
                 if dz is not None:
@@ -245,14 +278,14 @@ class _Cascade:
 
     def _feasible(self, x: np.ndarray, rows: LevelRows) -> bool:
         tol = self.tol
-        if (x < self.lo - tol).any() or (x > self.hi + tol).any():
+        if (x < self.lo_tol).any() or (x > self.hi_tol).any():
             return False
         if self.G.shape[0]:
             Gx = self.G @ x
             if (Gx < self.G_lo - tol).any() or (Gx > self.G_hi + tol).any():
                 return False
         if rows.C.shape[0]:
-            Cx = rows.C @ x
+            Cx = x if rows.joint_c else rows.C @ x
             return not ((Cx < rows.lower - tol).any() or (Cx > rows.upper + tol).any())
         return True
 
@@ -303,12 +336,15 @@ class _Cascade:
             lower, upper = np.minimum(rows.lower, Cx), np.maximum(rows.upper, Cx)
             if rows.joint_c:
                 self.lo, self.hi = np.maximum(self.lo, lower), np.minimum(self.hi, upper)
+                self.lo_tol, self.hi_tol = self.lo - self.tol, self.hi + self.tol
             else:
                 self.G = np.vstack([self.G, rows.C])
                 self.G_lo = np.concatenate([self.G_lo, lower])
                 self.G_hi = np.concatenate([self.G_hi, upper])
         if Ez.shape[0]:
-            _, s, Vt = np.linalg.svd(Ez)
+            _, s, Vt, info = lapack.dgesvd(Ez, full_matrices=1)
+            if info != 0:
+                _, s, Vt = np.linalg.svd(Ez)
             rank = int((s > self.rank_tol * max(s[0], 1.0)).sum())
             null = Vt[rank:].T
             self.Z = null if self.Z is None else self.Z @ null

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from taskctl.task import Rows, State, Task
+from tasks._arrays import identity, ones, zeros
 
 
 @dataclass
@@ -17,7 +18,8 @@ class MinJointVelocity(Task):
     def rows(self, state: State) -> Rows:
         """Equality rows ``I·qdot = 0``."""
         n = state.model.nq
-        return Rows.equality(np.eye(n), np.zeros(n))
+        target = zeros(n)
+        return Rows(identity(n), target, target, ones(n), target)
 
 
 @dataclass
@@ -50,6 +52,7 @@ class Posture(Task):
         n = state.model.nq
         if self.q_pref.shape != (n,):
             raise ValueError(f"{self.name}: q_pref has {self.q_pref.shape[0]} entries, the model {n} joints")
-        eye = np.eye(n)
+        eye = identity(n)
         error = self.q_pref - state.q
-        return Rows.equality(eye, self.gain * error, error=error, jacobian=eye, feedforward=np.zeros(n))
+        desired = self.gain * error
+        return Rows(eye, desired, desired, ones(n), desired, error, eye, zeros(n))

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from taskctl.task import Limit, Rows, State, Task
+from tasks._arrays import identity, zeros
 
 
 def approach_bounds(
@@ -104,10 +105,10 @@ class JointLimitTask(Task):
         if np.any(q_lo >= q_hi):
             raise ValueError(f"margin {self.margin} rad leaves no safe interval for a joint of {model.name}")
         lower, upper = approach_bounds(q, q_lo, q_hi, self.gain, state.dt, model.v_max)
-        eye = np.eye(model.nq)
+        eye = identity(model.nq)
         if (q >= q_lo).all() and (q <= q_hi).all():
-            zeros = np.zeros(model.nq)
-            return Rows(eye, lower, upper, zeros, zeros, jacobian=eye)
+            inactive = zeros(model.nq)
+            return Rows(eye, lower, upper, inactive, inactive, jacobian=eye)
         # In a band the bound that pushes back (upper < 0 or lower > 0) is the reference rate.
         reference = np.minimum(upper, 0.0) + np.maximum(lower, 0.0)
         depth = np.clip(np.maximum(q - q_hi, q_lo - q) / self.margin, 0.0, 1.0)

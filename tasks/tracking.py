@@ -17,15 +17,16 @@ from taskctl.geometry import pose_error
 from taskctl.model import RobotModel
 from taskctl.reference import Reference
 from taskctl.task import Rows, State, Task
+from tasks._arrays import ones
 
 Mask = str | Sequence[bool] | None
 _MASKS = {"position": (True,) * 3 + (False,) * 3, "orientation": (False,) * 3 + (True,) * 3}
 
 
-def _mask_indices(mask: Mask) -> np.ndarray:
-    """Row indices selected by a mask: None (all six), "position", "orientation" or six booleans."""
+def _mask_indices(mask: Mask) -> np.ndarray | None:
+    """Row indices selected by a mask: "position", "orientation" or six booleans; None for all six rows."""
     if mask is None:
-        return np.arange(6)
+        return None
     if isinstance(mask, str):
         if mask not in _MASKS:
             raise ValueError(f"unknown mask {mask!r}; use 'position', 'orientation' or six booleans")
@@ -113,9 +114,10 @@ class FrameTarget(Task):
 
     def _masked_rows(self, J: np.ndarray, desired: np.ndarray, error: np.ndarray) -> Rows:
         """Equality rows ``J·qdot = desired`` restricted to the mask, with error and feed-forward metadata."""
-        rows = self._rows
-        A = J[rows]
-        return Rows.equality(A, desired[rows], error=error[rows], jacobian=A, feedforward=self.twist[rows])
+        rows, twist = self._rows, self.twist
+        if rows is not None:
+            J, desired, error, twist = J[rows], desired[rows], error[rows], twist[rows]
+        return Rows(J, desired, desired, ones(desired.shape[0]), desired, error, J, twist)
 
 
 @dataclass

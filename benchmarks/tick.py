@@ -1,0 +1,256 @@
+"""``taskctl bench tick``: time one control tick (model update + task rows + solve) per solver configuration.
+
+The standard stack (hard position and velocity limits; level 0 ``JointLimitTask``; level 1 ``FramePose`` of
+``left_gripper`` following a moving target; level 2 ``Posture`` + ``MinJointVelocity``) on the Baxter left arm
+is timed with every HQP backend and against mink's closest equivalent (FrameTask + PostureTask +
+ConfigurationLimit + VelocityLimit, daqp, on the MuJoCo left arm). A scaling sweep times the HQP (daqp) with
+1 to 6 levels and with 7 vs 14 DoF (both arms, one FramePose per gripper).
+
+All configurations replay the same recorded trajectory (joint positions and targets of a closed-loop run) and
+are interleaved round-robin, tick by tick, so that machine noise hits all of them alike. Target updates are
+not timed (they happen between ticks in a real loop too).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import mink
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from benchmarks.mink_solver import arm_model
+from robots import baxter
+from taskctl import HQP, Controller, RobotModel, Stack, State
+from tasks import (
+    FramePose,
+    FrameTarget,
+    JointLimitTask,
+    JointPositionLimits,
+    JointVelocityLimits,
+    MinJointVelocity,
+    Posture,
+    standard_stack,
+)
+
+DT = 0.01
+RADIUS, FREQUENCY = 0.05, 0.5  # target circle [m], [Hz]
+Q_START = {"left": np.array([0.0, -0.6, 0.0, 1.2, 0.0, 0.6, 0.0])}
+Q_START["right"] = Q_START["left"].copy()
+FRAMES = {"left": "left_gripper", "right": "right_gripper"}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """CLI options of ``taskctl bench tick``."""
+    parser.add_argument("--iterations", type=int, default=3000, help="timed ticks per configuration")
+    parser.add_argument("--warmup", type=int, default=200, help="untimed ticks first")
+    parser.add_argument("--json", type=Path, default=None, help="write the results as JSON here")
+
+
+@dataclass
+class Trajectory:
+    """Recorded joint positions and, per tracked frame, target poses and twists (base frame)."""
+
+    q: list[np.ndarray]
+    targets: dict[str, list[tuple[pin.SE3, np.ndarray]]]
+
+
+def record(model: RobotModel, frames: tuple[str, ...], ticks: int) -> Trajectory:
+    """Closed-loop run of the standard stack following circles: the states every configuration replays."""
+    stack = standard_stack(model, frames)
+    controller = Controller(stack, HQP(stack), model, dt_nominal=DT)
+    q = np.concatenate([Q_START[side] for side in ("left", "right") if FRAMES[side] in frames])
+    model.update(q)
+    starts = {frame: model.frame_pose(frame) for frame in frames}
+    trajectory = Trajectory([], {frame: [] for frame in frames})
+    for k in range(ticks):
+        t = k * DT
+        for frame in frames:
+            target = circle(starts[frame], t)
+            stack.task(f"FramePose[{frame}]").set_target(*target)
+            trajectory.targets[frame].append(target)
+        trajectory.q.append(q)
+        q = controller.step(q, t).q_next
+    return trajectory
+
+
+def circle(start: pin.SE3, t: float) -> tuple[pin.SE3, np.ndarray]:
+    """A point moving on a circle in the base y-z plane through the start pose; orientation held."""
+    w = 2 * np.pi * FREQUENCY
+    offset = RADIUS * np.array([0.0, np.sin(w * t), 1.0 - np.cos(w * t)])
+    twist = np.concatenate([RADIUS * w * np.array([0.0, np.cos(w * t), np.sin(w * t)]), np.zeros(3)])
+    return pin.SE3(start.rotation, start.translation + offset), twist
+
+
+# A configuration: ``prepare(k)`` sets tick k's targets (not timed) and returns the argument of ``tick``.
+Config = tuple[Callable[[int], object], Callable[[object], None]]
+
+
+def hqp_tick(model: RobotModel, stack: Stack, trajectory: Trajectory, **options: object) -> Config:
+    """The HQP on ``stack``: a tick is the model update and the solve (which computes every task's rows)."""
+    solver = HQP(stack, **options)
+    trackers = [task for task in stack.tasks() if isinstance(task, FrameTarget)]
+
+    def prepare(k: int) -> State:
+        for task in trackers:
+            task.set_target(*trajectory.targets[task.frame][k])
+        return State(model, trajectory.q[k], np.zeros(model.nq), DT, k * DT)
+
+    def tick(state: State) -> None:
+        model.update(state.q)
+        solution = solver.solve(state)
+        if not solution.ok:
+            raise RuntimeError(f"{solver.name} failed during the benchmark: {solution.message}")
+
+    return prepare, tick
+
+
+def mink_tick(model: RobotModel, trajectory: Trajectory) -> Config:
+    """mink's equivalent of the standard stack on the MuJoCo left arm (see ``benchmarks.mink_solver``)."""
+    mj = arm_model(mujoco.MjSpec.from_file(str(baxter.MJCF_PATH)), model.joint_names)
+    configuration = mink.Configuration(mj)
+    frame = mink.FrameTask(
+        "left_gripper", "site", position_cost=1.0, orientation_cost=1.0, gain=min(1.0, 10 * DT)
+    )
+    posture = mink.PostureTask(mj, cost=0.1, gain=DT)
+    posture.set_target(model.neutral())
+    limits = [
+        mink.ConfigurationLimit(mj, gain=0.5),
+        mink.VelocityLimit(mj, dict(zip(model.joint_names, model.v_max, strict=True))),
+    ]
+    targets = trajectory.targets["left_gripper"]
+
+    def prepare(k: int) -> np.ndarray:
+        frame.set_target(mink.SE3.from_matrix(targets[k][0].homogeneous))
+        return trajectory.q[k]
+
+    def tick(q: np.ndarray) -> None:
+        configuration.update(q)
+        mink.solve_ik(configuration, [frame, posture], DT, "daqp", damping=1e-6, limits=limits)
+
+    return prepare, tick
+
+
+def level_stack(model: RobotModel, levels: int) -> Stack:
+    """1 to 6 levels of the standard tasks (from 4 levels on, tracking is split into position, orientation)."""
+    frame = "left_gripper"
+    safety = [JointLimitTask()]
+    pose = [FramePose(frame)]
+    position = [FramePose(frame, mask="position")]
+    orientation = [FramePose(frame, mask="orientation", name="orientation")]
+    comfort = [JointLimitTask(margin=0.3, name="comfort")]
+    posture, minimum = [Posture(model.neutral())], [(MinJointVelocity(), 1e-2)]
+    layouts = {
+        1: [pose],
+        2: [safety, pose],
+        3: [safety, pose, posture + minimum],
+        4: [safety, position, orientation, posture + minimum],
+        5: [safety, position, orientation, posture, minimum],
+        6: [safety, position, orientation, comfort, posture, minimum],
+    }
+    return Stack(layouts[levels], limits=[JointPositionLimits(gain=0.5), JointVelocityLimits()])
+
+
+def configurations(ticks: int) -> dict[str, Config]:
+    """Every timed configuration: name -> (prepare, tick)."""
+    left = baxter.load("left")
+    trajectory = record(left, ("left_gripper",), ticks)
+    both = baxter.load("both")
+    trajectory_both = record(both, ("left_gripper", "right_gripper"), ticks)
+    configs: dict[str, Config] = {}
+    for backend in ("daqp", "proxqp", "osqp"):
+        configs[f"hqp-{backend}"] = hqp_tick(left, standard_stack(left), trajectory, backend=backend)
+    configs["hqp-daqp-qp-only"] = hqp_tick(left, standard_stack(left), trajectory, closed_form=False)
+    configs["mink-daqp"] = mink_tick(left, trajectory)
+    for levels in range(1, 7):
+        configs[f"levels-{levels}"] = hqp_tick(left, level_stack(left, levels), trajectory)
+    configs["dof-7"] = hqp_tick(left, standard_stack(left), trajectory)
+    stack_both = standard_stack(both, ("left_gripper", "right_gripper"))
+    configs["dof-14"] = hqp_tick(both, stack_both, trajectory_both)
+    return configs
+
+
+def measure(configs: dict[str, Config], iterations: int, warmup: int) -> dict[str, list[float]]:
+    """Round-robin timing: at each tick every configuration runs once, in a rotating order [µs]."""
+    names = list(configs)
+    times: dict[str, list[float]] = {name: [] for name in names}
+    clock = time.perf_counter
+    for k in range(warmup + iterations):
+        shift = k % len(names)
+        for name in names[shift:] + names[:shift]:
+            prepare, tick = configs[name]
+            argument = prepare(k)
+            start = clock()
+            tick(argument)
+            elapsed = clock() - start
+            if k >= warmup:
+                times[name].append(elapsed * 1e6)
+    return times
+
+
+def summarise(times: dict[str, list[float]]) -> list[dict[str, float | str]]:
+    """Median, p99 and mean per configuration [µs]."""
+    rows = []
+    for name, samples in times.items():
+        ordered = sorted(samples)
+        rows.append(
+            {
+                "name": name,
+                "median_us": round(statistics.median(ordered), 2),
+                "p99_us": round(ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))], 2),
+                "mean_us": round(statistics.fmean(ordered), 2),
+            }
+        )
+    return rows
+
+
+def checks(rows: list[dict[str, float | str]]) -> list[tuple[str, bool, str]]:
+    """The speed goals, evaluated on this run."""
+    med = {row["name"]: float(row["median_us"]) for row in rows}
+    per_level = [med[f"levels-{k}"] for k in range(1, 7)]
+    return [
+        ("hqp-daqp median ≤ 40 µs", med["hqp-daqp"] <= 40.0, f"{med['hqp-daqp']:.1f} µs"),
+        (
+            "hqp-daqp ≤ 0.5 × mink-daqp",
+            med["hqp-daqp"] <= 0.5 * med["mink-daqp"],
+            f"ratio {med['hqp-daqp'] / med['mink-daqp']:.2f}",
+        ),
+        (
+            "dof-14 ≤ 2 × dof-7",
+            med["dof-14"] <= 2.0 * med["dof-7"],
+            f"ratio {med['dof-14'] / med['dof-7']:.2f}",
+        ),
+        (
+            "levels: at most linear growth",
+            per_level[-1] <= 6.0 * per_level[0],
+            f"levels-6 / levels-1 = {per_level[-1] / per_level[0]:.2f} (linear: ≤ 6)",
+        ),
+    ]
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the benchmark, print the table and the goals, optionally write JSON."""
+    configs = configurations(args.warmup + args.iterations)
+    rows = summarise(measure(configs, args.iterations, args.warmup))
+    print(f"{'configuration':<20} {'median µs':>10} {'p99 µs':>10} {'mean µs':>10}")
+    for row in rows:
+        print(f"{row['name']:<20} {row['median_us']:>10.1f} {row['p99_us']:>10.1f} {row['mean_us']:>10.1f}")
+    goals = checks(rows)
+    for label, ok, detail in goals:
+        print(f"{'PASS' if ok else 'MISS'}  {label}: {detail}")
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        payload = {
+            "iterations": args.iterations,
+            "results": rows,
+            "goals": [{"goal": label, "met": ok, "value": detail} for label, ok, detail in goals],
+        }
+        args.json.write_text(json.dumps(payload, indent=2))
+    return 0

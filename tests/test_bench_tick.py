@@ -1,0 +1,65 @@
+"""The tick benchmark (benchmarks.tick): a short run end to end, its JSON, the sweep stacks and the goals."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from benchmarks import tick
+from robots import baxter
+from taskctl.cli import main
+
+NAMES = {"hqp-daqp", "hqp-proxqp", "hqp-osqp", "mink-daqp", "dof-7", "dof-14"} | {
+    f"levels-{k}" for k in range(1, 7)
+}
+
+
+def test_short_run_writes_every_configuration(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "tick.json"
+    assert main(["bench", "tick", "--iterations", "20", "--warmup", "5", "--json", str(out)]) == 0
+    payload = json.loads(out.read_text())
+    rows = {row["name"]: row for row in payload["results"]}
+    assert set(rows) >= NAMES
+    for row in rows.values():
+        assert 0 < row["median_us"] <= row["p99_us"]
+    assert len(payload["goals"]) == 4
+    printed = capsys.readouterr().out
+    assert "hqp-daqp" in printed and "mink-daqp" in printed
+
+
+@pytest.mark.parametrize("levels", range(1, 7))
+def test_sweep_stacks_have_the_stated_levels_and_solve(levels: int) -> None:
+    model = baxter.load("left")
+    stack = tick.level_stack(model, levels)
+    assert len(stack.levels) == levels
+    trajectory = tick.record(model, ("left_gripper",), 3)
+    prepare, run_tick = tick.hqp_tick(model, stack, trajectory)
+    run_tick(prepare(2))  # raises if the solve fails
+
+
+def test_recorded_trajectory_follows_the_circle() -> None:
+    model = baxter.load("left")
+    trajectory = tick.record(model, ("left_gripper",), 150)
+    model.update(trajectory.q[-1])
+    target, _ = trajectory.targets["left_gripper"][-2]  # q[-1] was integrated toward tick 148's target
+    assert np.linalg.norm(model.frame_pose("left_gripper").translation - target.translation) < 5e-3
+
+
+def test_goal_checks() -> None:
+    medians = {"hqp-daqp": 30.0, "mink-daqp": 90.0, "dof-7": 30.0, "dof-14": 50.0}
+    medians |= {f"levels-{k}": 10.0 * k for k in range(1, 7)}
+    rows = [{"name": name, "median_us": value} for name, value in medians.items()]
+    assert all(ok for _, ok, _ in tick.checks(rows))
+    rows[0]["median_us"] = 60.0
+    assert [ok for _, ok, _ in tick.checks(rows)][:2] == [False, False]
+
+
+def test_arguments() -> None:
+    parser = argparse.ArgumentParser()
+    tick.add_arguments(parser)
+    args = parser.parse_args([])
+    assert args.iterations > 0 and args.json is None
