@@ -139,7 +139,7 @@ def mink_tick(model: RobotModel, trajectory: Trajectory) -> Config:
 
 
 def level_stack(model: RobotModel, levels: int) -> Stack:
-    """1 to 6 levels of the standard tasks (from 4 levels on, tracking is split into position, orientation)."""
+    """1 to 6 levels of the standard tasks (from 4 levels on, tracking is split: position, orientation)."""
     frame = "left_gripper"
     safety = [JointLimitTask()]
     pose = [FramePose(frame)]
