@@ -80,17 +80,28 @@ def test_end_of_input_exits_in_order(tmp_path: Path) -> None:
     assert [text for _, text in read_joint_log(log).events][-1] == "exit -> exiting"
 
 
-def test_a_bad_source_fails_with_one_message(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("spec", "content", "message"),
+    [
+        ("trajectory:{}/missing.csv", None, "trajectory file not found"),
+        ("trajectory:{}/ref.csv", "t,x,y\n0,0,0\n", "header must be t,x,y,z,qw,qx,qy,qz"),
+        ("replay:{}/trip.bag", "garbage" * 20, "trip.bag: File magic is invalid"),
+        ("replay:{}/imu.csv", "t,gx\n0,0\n", "missing column"),
+        ("spiral", None, "unknown source 'spiral'"),
+    ],
+)
+def test_a_bad_source_fails_with_one_message(
+    tmp_path: Path, spec: str, content: str | None, message: str
+) -> None:
+    spec = spec.format(tmp_path)
+    if content is not None:
+        Path(spec.split(":", 1)[1]).write_text(content)
     done = subprocess.run(
-        [*TELEOP, "--source", f"trajectory:{tmp_path / 'missing.csv'}"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        stdin=subprocess.DEVNULL,
+        [*TELEOP, "--source", spec], capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL
     )
     assert done.returncode == 2
-    assert done.stderr.strip().startswith("taskctl teleop: error: trajectory file not found")
-    assert len(done.stderr.strip().splitlines()) == 1
+    err = done.stderr.strip()
+    assert err.startswith("taskctl teleop: error:") and message in err and len(err.splitlines()) == 1
 
 
 def test_sigkill_mid_run_leaves_a_parseable_log(tmp_path: Path) -> None:
