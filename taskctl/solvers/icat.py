@@ -29,7 +29,7 @@ import numpy as np
 
 from taskctl.solution import LevelReport, Status
 from taskctl.solvers.base import ClosedFormSolver, elapsed_us
-from taskctl.solvers.regpinv import BETA_ICAT, ETA_ICAT, regularized_pinv
+from taskctl.solvers.regpinv import BETA_ICAT, ETA_ICAT, regularized_pinv, regularized_pinv_pair
 from taskctl.stack import Stack
 from taskctl.task import State, Task
 
@@ -61,8 +61,8 @@ def icat_level(
         W = J @ X_pinv
         return rho + X_pinv @ (W @ (xdot - J @ rho)), np.eye(J.shape[1]) - X_pinv @ J
     X = J @ Q
-    W = X @ regularized_pinv(X, activation, Q, eta=eta, beta=beta)
-    X_pinv = regularized_pinv(X, activation, eta=eta, beta=beta)
+    X_pinv_Q, X_pinv = regularized_pinv_pair(X, activation, Q, eta=eta, beta=beta)
+    W = X @ X_pinv_Q
     QX_pinv = Q @ X_pinv
     return rho + QX_pinv @ (W @ (xdot - J @ rho)), Q - QX_pinv @ X
 
@@ -109,7 +109,7 @@ class LevelRows:
 
     def resolve(
         self, rho: np.ndarray, Q: np.ndarray | None, eta: float, beta: float
-    ) -> tuple[np.ndarray, ...]:
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """:func:`icat_level` on these rows scaled by √weight; an inactive level changes nothing."""
         if not self.activation.any():
             return rho, Q

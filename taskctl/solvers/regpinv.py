@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.linalg import lapack
 
 #: β of the 2020 iCAT code (``bellConstantGX``): p = ½ at σ = 1e−3, σ a singular value of the *normal* matrix.
 BETA_ICAT = -math.log(0.5) / 1e-6
@@ -32,12 +33,29 @@ def bell(sigma: np.ndarray, beta: float) -> np.ndarray:
 def inverse_regularized_psd(M: np.ndarray, beta: float) -> np.ndarray:
     """``(M + V·P·Vᵀ)⁻¹`` for a symmetric positive semi-definite ``M = V·Σ·Vᵀ``, ``P = diag(p(σᵢ))``.
 
-    One symmetric eigendecomposition (the SVD of a PSD matrix); ``σᵢ + p(σᵢ)`` is bounded away from 0 for any
-    β > 0, so the result is always finite.
+    One symmetric eigendecomposition (the SVD of a PSD matrix, LAPACK ``dsyevd``); ``σᵢ + p(σᵢ)`` is bounded
+    away from 0 for any β > 0, so the result is always finite.
+
+    Raises:
+        numpy.linalg.LinAlgError: when the eigendecomposition does not converge.
     """
-    eigenvalues, V = np.linalg.eigh(M)
+    eigenvalues, V, info = lapack.dsyevd(M)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"symmetric eigendecomposition failed (dsyevd info = {info})")
     sigma = np.maximum(eigenvalues, 0.0)
     return (V / (sigma + bell(sigma, beta))) @ V.T
+
+
+def _normal_equations(X: np.ndarray, activation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(Xᵀ·A·X, Xᵀ·A·A)`` with ``A = diag(activation)``."""
+    XtA = X.T * activation
+    return XtA @ X, XtA * activation
+
+
+def _complement_gram(Q: np.ndarray, eta: float) -> np.ndarray:
+    """``η·(I − Q)ᵀ(I − Q)``."""
+    IQ = np.eye(Q.shape[0]) - Q
+    return eta * (IQ.T @ IQ)
 
 
 def regularized_pinv(
@@ -61,12 +79,20 @@ def regularized_pinv(
         eta: weight of the ``(I − Q)ᵀ(I − Q)`` term.
         beta: bell constant of the regularization (> 0), in units of the normal matrix's singular values⁻².
     """
-    XtA = X.T * activation
-    M = XtA @ X
+    M, rhs = _normal_equations(X, activation)
     if Q is not None:
-        IQ = np.eye(Q.shape[0]) - Q
-        M = M + eta * (IQ.T @ IQ)
-    return inverse_regularized_psd(M, beta) @ (XtA * activation)
+        M = M + _complement_gram(Q, eta)
+    return inverse_regularized_psd(M, beta) @ rhs
+
+
+def regularized_pinv_pair(
+    X: np.ndarray, activation: np.ndarray, Q: np.ndarray, *, eta: float = ETA_ICAT, beta: float = BETA_ICAT
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(X^{#,A,Q}, X^{#,A,I})`` sharing one normal matrix: the two inverses of an iCAT level."""
+    M, rhs = _normal_equations(X, activation)
+    return inverse_regularized_psd(M + _complement_gram(Q, eta), beta) @ rhs, inverse_regularized_psd(
+        M, beta
+    ) @ rhs
 
 
 def damped_pinv(J: np.ndarray, beta: float) -> np.ndarray:
