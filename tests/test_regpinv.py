@@ -10,7 +10,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from taskctl.solvers.regpinv import BETA_ICAT, bell, damped_pinv, inverse_regularized_psd, regularized_pinv
+from taskctl.solvers.regpinv import (
+    BETA_ICAT,
+    bell,
+    damped_pinv,
+    inverse_regularized_psd,
+    regularized_pinv,
+    regularized_pinv_pair,
+)
 
 RNG = np.random.default_rng(7)
 
@@ -91,3 +98,12 @@ def test_always_finite_and_bounded(X: np.ndarray, activation: np.ndarray, rank: 
     rhs_norm = np.linalg.norm(X.T * activation**2, 2)
     assert np.linalg.norm(result, 2) <= rhs_norm / 0.0036 + 1e-12
     assert np.all(np.isfinite(damped_pinv(X, 1e4)))
+
+
+def test_pair_equals_the_two_single_inverses() -> None:
+    X = RNG.normal(size=(6, 7))
+    activation = RNG.uniform(0, 1, size=6)
+    Q = np.eye(7) - np.outer(np.ones(7), np.ones(7)) / 7
+    with_q, plain = regularized_pinv_pair(X, activation, Q, eta=5.0)
+    np.testing.assert_allclose(with_q, regularized_pinv(X, activation, Q, eta=5.0), atol=1e-14)
+    np.testing.assert_allclose(plain, regularized_pinv(X, activation), atol=1e-14)
