@@ -43,3 +43,11 @@ def test_min_joint_velocity_asks_for_zero() -> None:
     np.testing.assert_array_equal(rows.A, np.eye(7))
     np.testing.assert_array_equal(rows.lower, np.zeros(7))
     assert rows.is_equality
+
+
+def test_shared_constant_rows_are_read_only() -> None:
+    rows = MinJointVelocity().rows(state(ARM.neutral()))
+    with pytest.raises(ValueError):
+        rows.A[0, 0] = 2.0
+    with pytest.raises(ValueError):
+        rows.lower[0] = 1.0
