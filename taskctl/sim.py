@@ -173,8 +173,8 @@ def _open_viewer(mj_model: mujoco.MjModel, data: mujoco.MjData):  # noqa: ANN202
 
 
 class _VideoWriter:
-    """Offscreen MP4 of the simulation, at most ``fps`` frames per second of simulated time (320×240 frames of
-    the arm from the front-left, shadows off)."""
+    """Offscreen MP4 of the simulation, at most ``fps`` frames per second of simulated time (640×480 frames
+    from above the left arm's workspace, shadows off)."""
 
     def __init__(self, mj_model: mujoco.MjModel, path: str | Path, rate: float, fps: float = 30.0) -> None:
         import imageio.v2 as imageio
@@ -182,8 +182,8 @@ class _VideoWriter:
         self.renderer = mujoco.Renderer(mj_model, height=480, width=640)
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         self.camera = mujoco.MjvCamera()
-        self.camera.lookat[:] = (0.6, 0.6, 0.2)
-        self.camera.distance, self.camera.azimuth, self.camera.elevation = 2.6, -150.0, -25.0
+        self.camera.lookat[:] = (0.3, 0.7, 0.0)
+        self.camera.distance, self.camera.azimuth, self.camera.elevation = 3.0, -160.0, -55.0
         self.every = max(1, round(rate / fps))
         self.writer = imageio.get_writer(str(path), fps=rate / self.every, macro_block_size=8)
         self.count = 0
