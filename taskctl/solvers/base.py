@@ -64,7 +64,7 @@ class ClosedFormSolver(Solver):
         check_state(state)
         lower, upper = self.stack.bounds(state)
         if np.any(np.isnan(lower)) or np.any(np.isnan(upper)):
-            raise ValueError("the hard bounds are not finite")
+            raise ValueError("the hard bounds are NaN")
         raw = self.command(state)
         if not np.all(np.isfinite(raw)):
             raise FloatingPointError("non-finite command")
