@@ -195,7 +195,7 @@ class HQP(Solver):
         n = state.model.nq
         try:
             box_lo, box_hi = self.stack.bounds(state)
-            if box_lo.shape != (n,) or np.isnan(box_lo).any() or np.isnan(box_hi).any():
+            if box_lo.shape != (n,) or not (box_lo <= box_hi).all():  # (NaN fails the comparison)
                 raise ValueError("the hard limits gave NaN or wrongly shaped bounds")
             levels = [LevelRows.gather(level, state, n) for level in self.stack.levels]
         except ValueError as exc:
@@ -217,11 +217,10 @@ class HQP(Solver):
                 notes.append(f"level {k}: {backends[0].name} failed, solved by {backends[used].name}")
             times.append(_elapsed_us(tick))
         x = cascade.x
-        if not np.isfinite(x).all() or (x < box_lo - 1e-6).any() or (x > box_hi + 1e-6).any():
-            return Solution.failed(
-                n, self.name, "no finite solution within the hard limits", _elapsed_us(start)
-            )
-        qdot = np.minimum(np.maximum(x, box_lo), box_hi)
+        qdot = np.minimum(np.maximum(x, box_lo), box_hi)  # within the backends' tolerance already
+        if not np.isfinite(qdot).all() or np.abs(qdot - x).max() > 1e-6:
+            message = "no finite solution within the hard limits"
+            return Solution.failed(n, self.name, message, _elapsed_us(start))
         tol = max(self.tolerance, 1e-7)
         reports = [rows.report(qdot, tol, t) for rows, t in zip(levels, times, strict=True)]
         return Solution(qdot, Status.OK, self.name, reports, _elapsed_us(start), "; ".join(notes))

@@ -267,3 +267,10 @@ def test_backend_failure_is_reported_not_raised() -> None:
 def test_unknown_backend_name() -> None:
     with pytest.raises(ValueError, match="unknown QP backend"):
         HQP(two_level_conflict(), "nope")
+
+
+def test_nan_hard_limits_give_a_failed_solution() -> None:
+    task = FixedRows(name="t", A=np.eye(3), lower=np.zeros(3), upper=np.zeros(3))
+    box = FixedBox(lower=np.array([np.nan, -1.0, -1.0]), upper=np.ones(3))
+    solution = HQP(Stack([[task]], limits=[box])).solve(state_for(3))
+    assert solution.status is Status.FAILED and "hard limits" in solution.message
