@@ -23,7 +23,6 @@ Joints are addressed by name (``left_s0`` …), so the scenarios hold for any mo
   the arm at its workspace boundary) and bends them back.
 - ``random-reach``: N goals = FK of uniform random q within the limits, each from its own uniform random
   start, held until converged (≤ 1 mm and ≤ 1 mrad) within a step budget: success rate and time to converge.
-- ``phone``: a recorded IMU stream through the estimator and teleop mapping (see ``benchmarks.phone``).
 """
 
 from __future__ import annotations
@@ -99,8 +98,10 @@ class ReachScenario:
         pos_tol, rot_tol: convergence thresholds [m], [rad].
         time_budget: simulated time allowed per goal [s].
         stall_window: a goal is given up early when its normalised error (the larger of position and
-            orientation error over their tolerances) has not dropped by 1 % within this time [s]: the arm is
-            stuck (in practice against joint limits, a local minimum of differential IK).
+            orientation error over their tolerances) has not dropped by 1 % within this time [s], or when
+            the command has come to rest without converging (see ``benchmarks.runner``): the arm is stuck,
+            in practice against joint limits (a local minimum of differential IK). Shorter windows cut
+            some slow but successful convergences (iCAT's success drops from 46 % at 3 s to 40 % at 1.5 s).
         frame: the controlled frame.
     """
 
@@ -111,7 +112,7 @@ class ReachScenario:
     pos_tol: float = REACH_POS_TOL
     rot_tol: float = REACH_ROT_TOL
     time_budget: float = REACH_TIME
-    stall_window: float = 1.0
+    stall_window: float = 3.0
     frame: str = EE_FRAME
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from benchmarks.paths import CurveReference, FigureEight, JointPathReference, Line, Timing
@@ -72,6 +72,7 @@ def test_timing_rejects_bad_durations(bad: float) -> None:
 @settings(max_examples=25, deadline=None)
 @given(t=st.floats(0.55, 4.45))
 def test_joint_path_twist_and_accel_are_exact(joint_path, t: float) -> None:
+    assume(abs(t - 2.5) > 1e-3)  # the jerk steps at the waypoint: central differences are off by O(h) there
     ref = joint_path.at(t)
     twist_fd, accel_fd = _finite_difference(joint_path, t)
     np.testing.assert_allclose(ref.twist, twist_fd, atol=1e-7)
@@ -141,4 +142,3 @@ def test_curve_reference_rejects_bad_axis_and_time() -> None:
         CurveReference(line, np.eye(3), 1.0, axis=np.array([1.0, 1.0, 0.0]))
     with pytest.raises(ValueError):
         CurveReference(line, np.eye(3), 1.0).at(float("nan"))
-

@@ -1,0 +1,381 @@
+"""Run benchmark cases: one (scenario, solver) pair per job, in parallel processes, deterministically.
+
+Each case builds its own Baxter model, standard stack (posture = the scenario's start configuration), solver,
+controller and MuJoCo simulation, so that jobs share nothing. The loop runs on a virtual clock at 100 Hz: at
+every tick ``t_k = k·dt`` the simulated robot is read, the error of its gripper (MuJoCo site pose) against the
+reference at ``t_k`` is recorded, and the controller computes the command, which the simulation applies over
+the next period (physics by default, or kinematic; ``random-reach`` always runs kinematic: convergence of
+the IK to 1 mm / 1 mrad is a property of the solver, servo settling would only add time). Nothing depends on
+the wall clock: errors and violations are identical run to run; only the tick times (wall clock of the
+controller step: model update, task rows, solve, saturation and integration) vary.
+
+Metric keys (SI units in the names) of a tracking case: those of ``taskctl.metrics.summarize`` plus
+``pos_err_onset_m``, ``ori_err_onset_rad`` (peak in the 0.5 s after motion onset), ``lag_s``,
+``pos_limit_excess_rad``, ``vel_limit_excess_rad_s`` (worst excess of the commands),
+``sim_pos_limit_excess_rad`` (of the simulated joints), ``jerk_rms_rad_s3``, ``jerk_max_rad_s3``,
+``fallbacks``, ``raw_bound_violations`` and ``raw_bound_excess_rad_s`` (ticks whose raw solver output,
+before the controller's saturation and clamp, left the stack's hard bounds, and by how much) and ``ticks``.
+A ``random-reach`` case has the error keys over the goals' final errors (at convergence, or when given up),
+``success_rate`` in [0, 1], ``converge_median_ms`` (controller time until converged, over the converged
+goals), ``converge_median_s`` (simulated time), ``final_pos_err_median_m``, ``final_ori_err_median_rad``,
+``goals``, and the violation, failure and tick-time keys.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from benchmarks import measures
+from benchmarks.mink_solver import for_baxter
+from benchmarks.report import CaseResult, Value
+from benchmarks.scenarios import (
+    ReachScenario,
+    ScenarioOptions,
+    ScenarioUnavailableError,
+    TrackingScenario,
+    build,
+)
+from robots import baxter
+from taskctl import solvers
+from taskctl.controller import Controller, Step
+from taskctl.geometry import pose_error
+from taskctl.metrics import limit_violations, summarize
+from taskctl.model import RobotModel
+from taskctl.reference import Reference
+from taskctl.sim import MujocoSim
+from taskctl.solution import Solver
+from taskctl.solvers import Weighter
+from taskctl.stack import Stack
+from taskctl.task import State
+from tasks.standard import standard_stack
+
+DT = 0.01
+MINK = "mink"
+STALL_RATIO = 0.99
+REST_TICKS = 20
+REST_SPEED = 1e-3
+RAW_TOL = 1e-6
+
+
+def solver_names() -> list[str]:
+    """Every solver of the suite: the registry's, then mink."""
+    return [*solvers.names(), MINK]
+
+
+def _make_solver(name: str, stack: Stack, model: RobotModel) -> Solver:
+    return for_baxter(stack, model) if name == MINK else solvers.make(name, stack)
+
+
+@dataclass(frozen=True)
+class Job:
+    """One case to run: names only, so that it pickles into a worker process.
+
+    Attributes:
+        scenario, solver: names (see ``benchmarks.scenarios.names`` and ``solver_names``).
+        kinematic: kinematic instead of physics simulation.
+        options: scenario options (quick, random-reach count and seed, data folder).
+    """
+
+    scenario: str
+    solver: str
+    kinematic: bool = False
+    options: ScenarioOptions = field(default_factory=ScenarioOptions)
+
+
+class Rig:
+    """One solver driving the simulated Baxter's left arm through the controller.
+
+    Args:
+        solver: a name of ``solver_names()``.
+        q_posture: the posture task's preferred configuration [rad].
+        kinematic: kinematic instead of physics simulation.
+    """
+
+    def __init__(self, solver: str, q_posture: np.ndarray, kinematic: bool) -> None:
+        self.model = baxter.load()
+        self.stack = standard_stack(self.model, q_posture=q_posture)
+        self.task = self.stack.task("FramePose[left_gripper]")
+        self.solver = _make_solver(solver, self.stack, self.model)
+        self.controller = Controller(self.stack, self.solver, self.model, dt_nominal=DT)
+        self.sim = MujocoSim(self.model, baxter.mujoco_model(scene=False), period=DT, kinematic=kinematic)
+
+    def reset(self, q0: np.ndarray) -> None:
+        """Put robot and controller at rest at ``q0`` [rad]."""
+        self.sim.reset(q0)
+        self.controller.reset()
+
+    def tick(self, t: float, ref: Reference, log: TickLog, k: int, retarget: bool = True) -> None:
+        """Measure, command and simulate tick ``k`` at time ``t`` [s], recording row ``k`` of ``log``.
+
+        ``retarget=False`` keeps the tracking task's target (a constant goal set once by the caller).
+        """
+        q, pose = self.sim.read()
+        error = pose_error(ref.pose, pose)
+        if retarget:
+            self.task.set_target(ref)
+        start = time.perf_counter()
+        step = self.controller.step(q, t)
+        log.tick_us[k] = (time.perf_counter() - start) * 1e6
+        lower, upper = self.stack.bounds(State(self.model, q, step.qdot, step.dt, t))
+        log.raw_excess[k] = max(np.max(step.solution.qdot - upper), np.max(lower - step.solution.qdot), 0.0)
+        self.sim.apply(step.q_next, step.qdot, t)
+        log.record(k, t, ref, error, q, step)
+
+    @property
+    def primary(self) -> str:
+        """The name a solution has when no fallback was needed (the first of a weighter's chain)."""
+        return self.solver.solvers[0].name if isinstance(self.solver, Weighter) else self.solver.name
+
+
+class TickLog:
+    """Per-tick series of one run, preallocated for ``n`` ticks of an ``nq``-joint robot (SI units)."""
+
+    def __init__(self, n: int, nq: int, primary: str) -> None:
+        self.primary = primary
+        self.t = np.zeros(n)
+        self.ref_pos = np.zeros((n, 3))
+        self.ref_twist = np.zeros((n, 6))
+        self.pos = np.zeros((n, 3))
+        self.error = np.zeros((n, 6))
+        self.q = np.zeros((n, nq))
+        self.q_cmd = np.zeros((n, nq))
+        self.qdot_cmd = np.zeros((n, nq))
+        self.tick_us = np.zeros(n)
+        self.failed = np.zeros(n, dtype=bool)
+        self.fell_back = np.zeros(n, dtype=bool)
+        self.raw_excess = np.zeros(n)
+
+    def record(self, k: int, t: float, ref: Reference, error: np.ndarray, q: np.ndarray, step: Step) -> None:
+        """Store row ``k``: the reference, the measured error and joints, and the controller's step."""
+        self.t[k] = t
+        self.ref_pos[k] = ref.pose.translation
+        self.ref_twist[k] = ref.twist
+        self.pos[k] = ref.pose.translation - error[:3]
+        self.error[k] = error
+        self.q[k] = q
+        self.q_cmd[k] = step.q_next
+        self.qdot_cmd[k] = step.qdot
+        self.failed[k] = not step.ok
+        self.fell_back[k] = step.ok and step.solution.solver != self.primary
+
+
+def run_tracking(scenario: TrackingScenario, rig: Rig) -> CaseResult:
+    """Follow the scenario's reference from its start configuration; metrics and error series."""
+    n = int(round(scenario.duration / DT)) + 1
+    log = TickLog(n, rig.model.nq, rig.primary)
+    rig.reset(scenario.q0)
+    rig.model.update(scenario.q0)
+    ref = Reference(0.0, rig.model.frame_pose(scenario.frame))
+    for k in range(n):
+        t = k * DT
+        ref = scenario.source.at(t) or ref  # a stalled stream holds its last reference
+        rig.tick(t, ref, log, k)
+    pos_norm, ori_norm = _norms(log.error)
+    series = {"t": log.t.tolist(), "pos_err": pos_norm.tolist(), "ori_err": ori_norm.tolist()}
+    return CaseResult(scenario.name, rig.solver.name, _tracking_metrics(log, rig.model), series)
+
+
+def _tracking_metrics(log: TickLog, model: RobotModel) -> dict[str, Value]:
+    pos_norm, ori_norm = _norms(log.error)
+    jerk_rms, jerk_max = measures.command_jerk(log.t, log.q_cmd)
+    summary = summarize(
+        t=log.t,
+        pos_err=pos_norm,
+        ori_err=ori_norm,
+        ref_twist=log.ref_twist,
+        q=log.q_cmd,
+        qdot=log.qdot_cmd,
+        q_min=model.q_min,
+        q_max=model.q_max,
+        v_max=model.v_max,
+        tick_us=log.tick_us,
+        failures=int(np.count_nonzero(log.failed)),
+    )
+    return {
+        **summary,
+        "pos_err_onset_m": measures.onset_peak(log.t, pos_norm, log.ref_twist),
+        "ori_err_onset_rad": measures.onset_peak(log.t, ori_norm, log.ref_twist),
+        "lag_s": measures.tracking_lag(log.t, log.ref_pos, log.pos),
+        **_excess(log.q_cmd, log.qdot_cmd, model),
+        "sim_pos_limit_excess_rad": measures.limit_excess(log.q, model.q_min, model.q_max),
+        "jerk_rms_rad_s3": jerk_rms,
+        "jerk_max_rad_s3": jerk_max,
+        "fallbacks": int(np.count_nonzero(log.fell_back)),
+        **_raw_bounds(log.raw_excess),
+        "ticks": len(log.t),
+    }
+
+
+def _excess(q_cmd: np.ndarray, qdot_cmd: np.ndarray, model: RobotModel) -> dict[str, Value]:
+    return {
+        "pos_limit_excess_rad": measures.limit_excess(q_cmd, model.q_min, model.q_max),
+        "vel_limit_excess_rad_s": measures.limit_excess(qdot_cmd, -model.v_max, model.v_max),
+    }
+
+
+def _raw_bounds(raw_excess: np.ndarray) -> dict[str, Value]:
+    """Ticks whose raw solver output (before the controller's saturation and clamp) left the stack's hard
+    velocity bounds by more than ``RAW_TOL``, and the worst excess [rad/s]."""
+    return {
+        "raw_bound_violations": int(np.count_nonzero(raw_excess > RAW_TOL)),
+        "raw_bound_excess_rad_s": float(np.max(raw_excess, initial=0.0)),
+    }
+
+
+def _norms(error: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position and rotation error norms (N,) of (N, 6) pose errors [m], [rad]."""
+    return np.linalg.norm(error[:, :3], axis=1), np.linalg.norm(error[:, 3:], axis=1)
+
+
+@dataclass(frozen=True)
+class ReachOutcome:
+    """One random-reach goal.
+
+    Attributes:
+        converge_s: simulated time to converge [s] (inf if not within the budget).
+        controller_ms: controller time spent until converged, or over the whole budget [ms].
+        final_error: pose error when converged or at the end of the budget (6,) [m; rad].
+        tick_us: controller time of each tick that ran [µs].
+        pos_violations, vel_violations: ticks whose command left the position / speed limits.
+        pos_excess, vel_excess: worst excess of the commands beyond them [rad], [rad/s].
+        failures, fallbacks: ticks whose solve failed / used a fallback solver.
+        raw_excess: per tick that ran, how far the raw solver output left the hard bounds [rad/s].
+    """
+
+    converge_s: float
+    controller_ms: float
+    final_error: np.ndarray
+    tick_us: np.ndarray
+    pos_violations: int
+    vel_violations: int
+    pos_excess: float
+    vel_excess: float
+    failures: int
+    fallbacks: int
+    raw_excess: np.ndarray
+
+
+def run_reach(scenario: ReachScenario, rig: Rig) -> CaseResult:
+    """Hold each goal from its start until the gripper is within tolerance or the time budget is spent."""
+    budget = int(round(scenario.time_budget / DT))
+    log = TickLog(budget, rig.model.nq, rig.primary)
+    outcomes = [
+        _reach_one(rig, start, goal, log, scenario)
+        for start, goal in zip(scenario.starts, scenario.goals, strict=True)
+    ]
+    series = {
+        "converge_s": [o.converge_s for o in outcomes],
+        "final_pos_err": [float(np.linalg.norm(o.final_error[:3])) for o in outcomes],
+    }
+    return CaseResult(scenario.name, rig.solver.name, _reach_metrics(outcomes), series)
+
+
+def _reach_one(
+    rig: Rig, start: np.ndarray, goal: pin.SE3, log: TickLog, scenario: ReachScenario
+) -> ReachOutcome:
+    """Tick toward ``goal`` until the measured pose is within tolerance (checked before each command), the
+    error stalls (see ``ReachScenario.stall_window``) or the budget is spent."""
+    reference = Reference(0.0, goal)
+    rig.reset(start)
+    rig.task.set_target(reference)
+    window = int(round(scenario.stall_window / DT))
+    progress = np.zeros(len(log.t))
+    ran, converged = len(log.t), False
+    for k in range(len(log.t)):
+        rig.tick(k * DT, reference, log, k, retarget=False)
+        progress[k] = _normalised_error(log.error[k], scenario)
+        converged = progress[k] <= 1.0
+        at_rest = k >= REST_TICKS and np.all(np.abs(log.qdot_cmd[k - REST_TICKS : k + 1]) < REST_SPEED)
+        if converged or at_rest or (k >= window and progress[k] > STALL_RATIO * progress[k - window]):
+            ran = k
+            break
+    final = log.error[ran] if ran < len(log.t) else pose_error(goal, rig.sim.read()[1])
+    model = rig.model
+    q_cmd, qdot_cmd = log.q_cmd[:ran], log.qdot_cmd[:ran]
+    return ReachOutcome(
+        converge_s=ran * DT if converged else float("inf"),
+        controller_ms=float(np.sum(log.tick_us[:ran])) / 1e3,
+        final_error=final.copy(),
+        tick_us=log.tick_us[:ran].copy(),
+        pos_violations=limit_violations(q_cmd, model.q_min, model.q_max),
+        vel_violations=limit_violations(qdot_cmd, -model.v_max, model.v_max),
+        pos_excess=measures.limit_excess(q_cmd, model.q_min, model.q_max),
+        vel_excess=measures.limit_excess(qdot_cmd, -model.v_max, model.v_max),
+        failures=int(np.count_nonzero(log.failed[:ran])),
+        fallbacks=int(np.count_nonzero(log.fell_back[:ran])),
+        raw_excess=log.raw_excess[:ran].copy(),
+    )
+
+
+def _normalised_error(error: np.ndarray, scenario: ReachScenario) -> float:
+    """The larger of the position and orientation errors, each over its tolerance (≤ 1: converged)."""
+    return max(
+        float(np.linalg.norm(error[:3])) / scenario.pos_tol,
+        float(np.linalg.norm(error[3:])) / scenario.rot_tol,
+    )
+
+
+def _reach_metrics(outcomes: Sequence[ReachOutcome]) -> dict[str, Value]:
+    reached = [o for o in outcomes if np.isfinite(o.converge_s)]
+    ticks = np.concatenate([o.tick_us for o in outcomes])
+    final_pos, final_ori = _norms(np.array([o.final_error for o in outcomes]))
+    return {
+        "pos_err_max_m": float(np.max(final_pos)),
+        "pos_err_rms_m": float(np.sqrt(np.mean(final_pos**2))),
+        "ori_err_max_rad": float(np.max(final_ori)),
+        "ori_err_rms_rad": float(np.sqrt(np.mean(final_ori**2))),
+        "success_rate": len(reached) / len(outcomes),
+        "converge_median_ms": float(np.median([o.controller_ms for o in reached])) if reached else None,
+        "converge_median_s": float(np.median([o.converge_s for o in reached])) if reached else None,
+        "final_pos_err_median_m": float(np.median(final_pos)),
+        "final_ori_err_median_rad": float(np.median(final_ori)),
+        "pos_limit_violations": sum(o.pos_violations for o in outcomes),
+        "vel_limit_violations": sum(o.vel_violations for o in outcomes),
+        "pos_limit_excess_rad": max(o.pos_excess for o in outcomes),
+        "vel_limit_excess_rad_s": max(o.vel_excess for o in outcomes),
+        "failures": sum(o.failures for o in outcomes),
+        "fallbacks": sum(o.fallbacks for o in outcomes),
+        **_raw_bounds(np.concatenate([o.raw_excess for o in outcomes])),
+        "tick_median_us": float(np.median(ticks)) if ticks.size else None,
+        "tick_p99_us": float(np.percentile(ticks, 99)) if ticks.size else None,
+        "goals": len(outcomes),
+    }
+
+
+def run_job(job: Job) -> CaseResult:
+    """Run one case in this process (the worker entry point); a scenario that cannot run is a noted skip."""
+    model = baxter.load()
+    try:
+        scenario = build(job.scenario, model, job.options)
+    except ScenarioUnavailableError as exc:
+        return CaseResult(job.scenario, job.solver, note=str(exc))
+    if isinstance(scenario, ReachScenario):
+        return run_reach(scenario, Rig(job.solver, model.neutral(), kinematic=True))
+    return run_tracking(scenario, Rig(job.solver, scenario.q0, job.kinematic))
+
+
+def run_all(
+    jobs: Sequence[Job], workers: int = 1, progress: Callable[[CaseResult], None] | None = None
+) -> list[CaseResult]:
+    """Run every job (in ``workers`` processes when > 1); results in job order. ``progress`` is called in the
+    parent as each case finishes."""
+    results: dict[int, CaseResult] = {}
+    if workers <= 1:
+        for index, job in enumerate(jobs):
+            results[index] = run_job(job)
+            if progress is not None:
+                progress(results[index])
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(run_job, job): index for index, job in enumerate(jobs)}
+            for future in as_completed(futures):
+                results[futures[future]] = future.result()
+                if progress is not None:
+                    progress(results[futures[future]])
+    return [results[index] for index in range(len(jobs))]
