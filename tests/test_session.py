@@ -263,3 +263,23 @@ def test_any_command_sequence_follows_the_state_machine(
         assert session.state.value == expected
         q = sink.read()[0]
         assert np.all(np.isfinite(q)) and np.all(q >= model.q_min) and np.all(q <= model.q_max)
+
+
+def test_set_default_and_stop_move_the_physics_simulator_too(model: RobotModel, tmp_path: Path) -> None:
+    from taskctl.sim import MujocoSim
+
+    sim = MujocoSim(model, baxter.mujoco_model())
+    session = Session(model, RampTracker(), sim, lambda q0: HalfCircle.from_model(model, q0))
+    q = baxter.neutral()
+    session.command("set_default " + " ".join(map(str, q)))
+    np.testing.assert_allclose(sim.read()[0], q)
+    session.command("start")
+    for k in range(20):
+        session.tick(k * DT)
+    assert sim.read()[0][0] > q[0] + 0.03  # the physics followed the ramp
+    session.command("stop")
+    np.testing.assert_allclose(sim.read()[0], q)
+    np.testing.assert_array_equal(sim.data.qvel, np.zeros(sim.mj_model.nv))
+    for k in range(20, 40):
+        session.tick(k * DT)  # idle: the servos hold the start configuration
+    np.testing.assert_allclose(sim.read()[0], q, atol=1e-4)
