@@ -101,11 +101,12 @@ class LevelRows:
             residual = float(self.e_weight @ (eq * eq))
             slack = float(np.abs(eq).max())
         if self.C.shape[0]:
-            Cx = self.C @ x
-            ineq = np.maximum(self.lower - Cx, 0.0) + np.maximum(Cx - self.upper, 0.0)
+            Cx = x if self.joint_c else self.C @ x
+            outside = np.maximum(self.lower - Cx, Cx - self.upper)  # ≤ 0 where the row holds
+            ineq = np.maximum(outside, 0.0)
             residual += float(self.c_weight @ (ineq * ineq))
             slack = max(slack, float(ineq.max()))
-            active = int(((Cx <= self.lower + tol) | (Cx >= self.upper - tol)).sum())
+            active = int((outside >= -tol).sum())
         return LevelReport(residual, slack, active, Status.OK, time_us)
 
 

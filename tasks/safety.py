@@ -106,7 +106,7 @@ class JointLimitTask(Task):
             raise ValueError(f"margin {self.margin} rad leaves no safe interval for a joint of {model.name}")
         lower, upper = approach_bounds(q, q_lo, q_hi, self.gain, state.dt, model.v_max)
         eye = identity(model.nq)
-        if (q >= q_lo).all() and (q <= q_hi).all():
+        if lower.max() <= 0.0 <= upper.min():  # every joint in its safe interval: no row is active
             inactive = zeros(model.nq)
             return Rows(eye, lower, upper, inactive, inactive, jacobian=eye)
         # In a band the bound that pushes back (upper < 0 or lower > 0) is the reference rate.
