@@ -11,7 +11,7 @@ from taskctl.task import Rows, State, Task
 from tasks._arrays import identity, ones, zeros
 
 
-@dataclass
+@dataclass(eq=False)
 class MinJointVelocity(Task):
     """Minimum joint velocity ``qdot = 0`` (A = I) [rad/s]; last, it picks the least-norm motion."""
 
@@ -22,7 +22,7 @@ class MinJointVelocity(Task):
         return Rows(identity(n), target, target, ones(n), target)
 
 
-@dataclass
+@dataclass(eq=False)
 class Posture(Task):
     """Move toward a preferred configuration: ``qdot = gain·(q_pref − q)`` [rad/s].
 

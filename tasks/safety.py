@@ -35,7 +35,7 @@ def _check_gain(gain: float) -> float:
     return float(gain)
 
 
-@dataclass
+@dataclass(eq=False)
 class JointPositionLimits(Limit):
     """Hard joint position limits as velocity bounds: ``gain·(q_min − q)/dt ≤ qdot ≤ gain·(q_max − q)/dt``.
 
@@ -55,7 +55,7 @@ class JointPositionLimits(Limit):
         return approach_bounds(state.q, model.q_min, model.q_max, self.gain, state.dt, model.v_max)
 
 
-@dataclass
+@dataclass(eq=False)
 class JointVelocityLimits(Limit):
     """Hard joint velocity limits ``|qdot| ≤ scale·v_max`` [rad/s].
 
@@ -75,7 +75,7 @@ class JointVelocityLimits(Limit):
         return -upper, upper
 
 
-@dataclass
+@dataclass(eq=False)
 class JointLimitTask(Task):
     """Keep the joints out of a band of width ``margin`` inside their position limits (an inequality task).
 

@@ -65,7 +65,7 @@ def _checked_pose(pose: pin.SE3) -> pin.SE3:
     return pin.SE3(pose)
 
 
-@dataclass
+@dataclass(eq=False)
 class FrameTarget(Task):
     """Common part of frame-pose tracking tasks: the frame, the row mask and the target.
 
@@ -120,7 +120,7 @@ class FrameTarget(Task):
         return Rows(J, desired, desired, ones(desired.shape[0]), desired, error, J, twist)
 
 
-@dataclass
+@dataclass(eq=False)
 class FramePose(FrameTarget):
     """First-order CLIK: ``J·qdot = v_ref + K·e`` (base-frame twist of the frame).
 
@@ -141,7 +141,7 @@ class FramePose(FrameTarget):
         return self._masked_rows(J, self.twist + self._gain * error, error)
 
 
-@dataclass
+@dataclass(eq=False)
 class FramePoseSecondOrder(FrameTarget):
     """Second-order CLIK (the 2020 "IK2" law), discretised on the velocity level.
 
