@@ -62,8 +62,10 @@ class GravityEstimator:
 class RestDetector:
     """Rest detection; replaces the 2020 system's acceleration-norm clipping.
 
-    A sample is *quiet* when ``|ω| < gyro_threshold`` and ``| |f| − g | < accel_threshold``. Rest begins after
-    ``window`` seconds of quiet samples and ends at the first non-quiet sample (so no motion onset is missed).
+    A sample is *quiet* when ``|ω| < gyro_threshold``, ``| |f| − g | < accel_threshold`` and the specific
+    force is within ``accel_threshold`` of its recent mean (an exponential average over ``window``; this
+    catches horizontal accelerations, which barely change ``|f|``). Rest begins after ``window`` seconds of
+    quiet samples and ends at the first non-quiet sample (so no motion onset is missed).
     A still device's noise spike is forgiven: when quiet returns within ``spike_time`` of the end of a rest,
     rest resumes at once instead of waiting a new window.
 
@@ -88,20 +90,26 @@ class RestDetector:
         self.rest = False
         self._quiet_since: float | None = None
         self._rest_ended: float | None = None
+        self._accel_mean: np.ndarray | None = None
+        self._last_t: float | None = None
 
     def reset(self) -> None:
         """Forget the history (not at rest; the next sample starts a new window)."""
         self.rest = False
         self._quiet_since = None
         self._rest_ended = None
+        self._accel_mean = None
+        self._last_t = None
 
     def update(
         self, t: float, gyro: np.ndarray, accel: np.ndarray, gravity: float = STANDARD_GRAVITY
     ) -> bool:
         """Feed one sample (time [s], gyro [rad/s], specific force [m/s²]); returns whether at rest."""
+        change = self._accel_change(t, accel)
         quiet = (
             float(gyro @ gyro) < self.gyro_threshold**2
             and abs(float(np.sqrt(accel @ accel)) - gravity) < self.accel_threshold
+            and change < self.accel_threshold
         )
         if not quiet:
             if self.rest:
@@ -114,3 +122,14 @@ class RestDetector:
         spike = self._rest_ended is not None and t - self._rest_ended <= self.spike_time
         self.rest = self.rest or spike or t - self._quiet_since >= self.window
         return self.rest
+
+    def _accel_change(self, t: float, accel: np.ndarray) -> float:
+        """Distance of ``accel`` from its running mean, then update the mean (time constant ``window``)."""
+        if self._accel_mean is None or self._last_t is None:
+            self._accel_mean, self._last_t = np.array(accel, dtype=float), t
+            return 0.0
+        difference = accel - self._accel_mean
+        weight = 1.0 - np.exp(-max(t - self._last_t, 0.0) / self.window)
+        self._accel_mean = self._accel_mean + weight * difference
+        self._last_t = t
+        return float(np.sqrt(difference @ difference))

@@ -126,8 +126,8 @@ class MekfNoise:
     gyro: float = 5e-4
     bias_walk: float = 2e-5
     accel: float = 0.01
-    accel_direction: float = 1.0
-    hand_speed: float = 0.5
+    accel_direction: float = 3.0
+    hand_speed: float = 1.0
     rest_gyro: float = 0.01
     rest_speed: float = 0.01
     initial_tilt: float = np.radians(5.0)
