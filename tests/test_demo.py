@@ -1,11 +1,9 @@
-"""``taskctl demo``: the half-circle on the MuJoCo Baxter, kinematic and physics, with its outputs."""
+"""``taskctl demo``: the half-circle on the MuJoCo Baxter, kinematic and physics, with its outputs (the MP4
+writer is tested in test_sim.py)."""
 
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -49,13 +47,3 @@ def test_physics_demo_meets_the_2_mm_goal(tmp_path: Path) -> None:
 def test_unknown_solver_fails_clearly(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["demo", "--out", str(tmp_path), "--kinematic", "--solver", "nope"]) == 2
     assert "nope" in capsys.readouterr().err
-
-
-@pytest.mark.slow
-def test_demo_video(tmp_path: Path) -> None:
-    imageio = pytest.importorskip("imageio.v2")
-    env = {**os.environ, "MUJOCO_GL": "egl"}
-    cmd = [sys.executable, "-m", "taskctl.cli", "demo", "--out", str(tmp_path), "--video", "--kinematic"]
-    subprocess.run(cmd, check=True, env=env, timeout=300, capture_output=True)
-    reader = imageio.get_reader(tmp_path / "demo.mp4")
-    assert reader.count_frames() == 201  # 6.02 s at 100 Hz, every third tick
