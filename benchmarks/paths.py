@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from taskctl.model import RobotModel
-from taskctl.reference import Reference
+from taskctl.reference import Reference, ReferenceSource
 
 Z_AXIS = np.array([0.0, 0.0, 1.0])
 Z_AXIS.setflags(write=False)
@@ -210,3 +210,45 @@ class CurveReference:
         alpha = self._world_axis * (pt.dd_angle * ds**2 + pt.d_angle * dds)
         pose = pin.SE3(self._rotation @ pin.exp3(self._axis * pt.angle), pt.position)
         return Reference(float(t), pose, np.concatenate([v, omega]), np.concatenate([a, alpha]))
+
+
+class SampledReference:
+    """References recorded on a fixed time grid and replayed with a zero-order hold, as a stream arriving
+    at the control rate would be: ``at(t)`` is the last sample at or before ``t`` [s].
+
+    Args:
+        references: the samples, at ``t = k·period`` (their own ``t`` fields are ignored).
+        period: the grid step [s].
+    """
+
+    def __init__(self, references: Sequence[Reference], period: float) -> None:
+        if not references:
+            raise ValueError("a sampled reference needs at least one sample")
+        if not (np.isfinite(period) and period > 0):
+            raise ValueError(f"period must be positive and finite, got {period}")
+        self._references = list(references)
+        self.period = float(period)
+        self.duration = self.period * (len(self._references) - 1)
+
+    @classmethod
+    def record(
+        cls, source: ReferenceSource, start: float, duration: float, period: float
+    ) -> SampledReference:
+        """Sample ``source`` at ``start + j·period`` for ``duration`` seconds [s]; a gap (None) holds the
+        previous sample, a gap at the start shortens the recording; ``ValueError`` when the source has
+        nothing at all in the window."""
+        samples: list[Reference] = []
+        last: Reference | None = None
+        for j in range(int(round(duration / period)) + 1):
+            last = source.at(start + j * period) or last
+            if last is not None:
+                samples.append(last)
+        if not samples:
+            raise ValueError(f"the source has no reference between {start} s and {start + duration} s")
+        return cls(samples, period)
+
+    def at(self, t: float) -> Reference:
+        """The sample held at time ``t`` [s] (clamped into ``[0, duration]``)."""
+        k = min(max(int(np.floor(_check_time(t) / self.period + 1e-9)), 0), len(self._references) - 1)
+        r = self._references[k]
+        return Reference(float(t), r.pose, r.twist, r.accel)

@@ -23,6 +23,10 @@ Joints are addressed by name (``left_s0`` …), so the scenarios hold for any mo
   the arm at its workspace boundary) and bends them back.
 - ``random-reach``: N goals = FK of uniform random q within the limits, each from its own uniform random
   start, held until converged (≤ 1 mm and ≤ 1 mrad) within a step budget: success rate and time to converge.
+- ``phone``: the BROAD trial ``10_undisturbed_slow_translation_A`` (IMU at 285.7 Hz, slow translations)
+  through the estimator pipeline and the teleop mapping (the sim's ``replay:`` source, clutch engaged
+  throughout), recorded at 100 Hz from 35 s (the movement starts at 36.8 s) for 30 s (10 s with ``quick``),
+  from the ``READY`` pose; skipped with a note when the recording is absent.
 """
 
 from __future__ import annotations
@@ -34,13 +38,19 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from benchmarks.paths import CurveReference, FigureEight, JointPathReference, Line
+from benchmarks.paths import CurveReference, FigureEight, JointPathReference, Line, SampledReference
 from taskctl.model import RobotModel
 from taskctl.reference import ReferenceSource
-from taskctl.teleop.sources import EE_FRAME, HalfCircle
+from taskctl.teleop.sources import EE_FRAME, HalfCircle, make_source
 
 DEFAULT_DATA_DIR = Path(__file__).resolve().parents[2] / "shared" / "data"
 """The shared data folder beside the repository (``../shared/data``), where the phone recording lives."""
+
+PHONE_RECORDING = "broad/10_undisturbed_slow_translation_A.hdf5"
+PHONE_START = 35.0  # [s]; the trial rests until 36.8 s
+PHONE_WINDOW = 30.0
+PHONE_QUICK_WINDOW = 10.0
+PHONE_PERIOD = 0.01
 
 REACH_COUNT = 1000
 QUICK_REACH_COUNT = 40
@@ -227,6 +237,34 @@ def random_reach(model: RobotModel, options: ScenarioOptions) -> ReachScenario:
     return ReachScenario("random-reach", description, starts, goals)
 
 
+def phone(model: RobotModel, options: ScenarioOptions) -> TrackingScenario:
+    """The BROAD translation trial replayed through the estimator and teleop mapping (``replay:`` source),
+    recorded at the control rate from 2 s before the movement starts."""
+    path = Path(options.data_dir or DEFAULT_DATA_DIR) / PHONE_RECORDING
+    if not path.is_file():
+        raise ScenarioUnavailableError(f"skipped: the phone recording is absent ({path})")
+    q0 = configuration(model, READY)
+    window = PHONE_QUICK_WINDOW if options.quick else PHONE_WINDOW
+    source = _recorded_phone(model, q0, str(path), window)
+    description = (
+        f"BROAD {path.stem}, {PHONE_START:g}–{PHONE_START + window:g} s through estimator and mapping"
+    )
+    return TrackingScenario("phone", description, q0, source)
+
+
+_PHONE_CACHE: dict[tuple[str, str, bytes, float], SampledReference] = {}
+
+
+def _recorded_phone(model: RobotModel, q0: np.ndarray, path: str, window: float) -> SampledReference:
+    """The replayed references, computed once per process (the estimator runs at ≈ 0.7 ms per IMU sample)."""
+    key = (model.name, path, q0.tobytes(), window)
+    if key not in _PHONE_CACHE:
+        replay = make_source(f"replay:{path}", model, q0)
+        replay.clutch(True)  # hold-to-move held for the whole trial: translation follows the device
+        _PHONE_CACHE[key] = SampledReference.record(replay, PHONE_START, window, PHONE_PERIOD)
+    return _PHONE_CACHE[key]
+
+
 Builder = Callable[[RobotModel, ScenarioOptions], Scenario]
 
 BUILDERS: dict[str, Builder] = {
@@ -236,6 +274,7 @@ BUILDERS: dict[str, Builder] = {
     "joint-limit": joint_limit,
     "singularity": singularity,
     "random-reach": random_reach,
+    "phone": phone,
 }
 
 

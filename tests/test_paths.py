@@ -8,7 +8,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from benchmarks.paths import CurveReference, FigureEight, JointPathReference, Line, Timing
+from benchmarks.paths import CurveReference, FigureEight, JointPathReference, Line, SampledReference, Timing
 from robots import baxter
 
 H = 1e-5
@@ -142,3 +142,37 @@ def test_curve_reference_rejects_bad_axis_and_time() -> None:
         CurveReference(line, np.eye(3), 1.0, axis=np.array([1.0, 1.0, 0.0]))
     with pytest.raises(ValueError):
         CurveReference(line, np.eye(3), 1.0).at(float("nan"))
+
+
+def test_sampled_reference_holds_each_sample_for_a_period() -> None:
+    line = CurveReference(Line(np.zeros(3), np.array([0.2, 0.0, 0.0])), np.eye(3), 1.0, lead=0.0, tail=0.0)
+    sampled = SampledReference.record(line, start=0.25, duration=0.5, period=0.1)
+    assert sampled.duration == pytest.approx(0.5)
+    for t, source_t in ((0.0, 0.25), (0.05, 0.25), (0.1, 0.35), (0.199, 0.35), (0.5, 0.75), (9.0, 0.75)):
+        ref, expected = sampled.at(t), line.at(source_t)
+        assert ref.t == t
+        assert np.allclose(ref.pose.translation, expected.pose.translation)
+        assert np.allclose(ref.twist, expected.twist)
+
+
+def test_sampled_reference_holds_over_gaps_and_rejects_empty_windows() -> None:
+    class Gappy:
+        duration = 1.0
+
+        def at(self, t: float):
+            return None if 0.3 < t < 0.6 else HOLD
+
+    HOLD = CurveReference(Line(np.ones(3), np.zeros(3)), np.eye(3), 1.0).at(0.0)
+    sampled = SampledReference.record(Gappy(), 0.0, 1.0, 0.1)
+    assert np.allclose(sampled.at(0.45).pose.translation, 1.0)
+
+    class Silent:
+        duration = 1.0
+
+        def at(self, t: float):
+            return None
+
+    with pytest.raises(ValueError, match="no reference"):
+        SampledReference.record(Silent(), 0.0, 1.0, 0.1)
+    with pytest.raises(ValueError):
+        SampledReference([], 0.1)

@@ -70,3 +70,8 @@ def test_random_reach_reports_success_and_convergence() -> None:
 def test_unknown_solver_is_rejected() -> None:
     with pytest.raises(ValueError, match="unknown solver"):
         run_job(Job("halfcircle", "newton", options=QUICK))
+
+
+def test_a_scenario_without_its_data_is_a_noted_skip(tmp_path) -> None:
+    result = run_job(Job("phone", "hqp", options=ScenarioOptions(data_dir=str(tmp_path))))
+    assert result.skipped and "absent" in result.note and not result.series

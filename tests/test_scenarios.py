@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from benchmarks import scenarios
-from benchmarks.scenarios import ReachScenario, ScenarioOptions, TrackingScenario
+from benchmarks.scenarios import ReachScenario, ScenarioOptions, ScenarioUnavailableError, TrackingScenario
 from robots import baxter
 from taskctl.geometry import pose_error
 
-TRACKING = [name for name in scenarios.names() if name != "random-reach"]
+TRACKING = [name for name in scenarios.names() if name not in ("random-reach", "phone")]
 
 
 @pytest.fixture(scope="module")
@@ -112,3 +112,24 @@ def test_unknown_names_are_rejected(model) -> None:
         scenarios.build("moonwalk", model)
     with pytest.raises(KeyError, match="joints"):
         scenarios.configuration(model, {"left_elbow": 1.0})
+
+
+def test_phone_is_skipped_without_its_recording(model, tmp_path) -> None:
+    with pytest.raises(ScenarioUnavailableError, match="absent"):
+        scenarios.build("phone", model, ScenarioOptions(data_dir=str(tmp_path)))
+
+
+@pytest.mark.slow
+def test_phone_replays_the_broad_translation_trial(model, shared_data) -> None:
+    scenario = scenarios.build("phone", model, ScenarioOptions(quick=True, data_dir=str(shared_data)))
+    assert isinstance(scenario, TrackingScenario) and scenario.duration == pytest.approx(10.0)
+    model.update(scenario.q0)
+    start = model.frame_pose(scenario.frame)
+    first = scenario.source.at(0.0)
+    assert np.linalg.norm(first.pose.translation - start.translation) < 0.01  # still at rest at 35 s
+    path = np.array([scenario.source.at(t).pose.translation for t in np.arange(0.0, 10.0, 0.01)])
+    assert np.all(np.isfinite(path))
+    assert np.ptp(path, axis=0).max() > 0.05  # the hand moves once the trial's movement starts (36.8 s)
+    assert scenarios.build("phone", model, ScenarioOptions(quick=True, data_dir=str(shared_data))).source is (
+        scenario.source
+    )  # recorded once per process
