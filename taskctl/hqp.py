@@ -9,8 +9,8 @@ limits' box and to what the higher levels fixed:
 
 - their equality rows keep the value they reached (``E·qdot = E·qdot_k``): the cascade works in the null space
   ``qdot = x_k + Z·z`` of every fixed equality row (SVD of the reduced rows, relative rank tolerance);
-- their inequality rows keep their bounds, relaxed outward by the optimal slack (no row may get worse).
-  Joint-space rows (``A = I``) are folded into the box.
+- their inequality rows keep their bounds, widened to contain the value they reached (no row may get
+  worse than at its level's optimum); joint-space rows (``A = I``) are folded into the box.
 
 So a lower level never worsens a higher level's optimum (up to the solver tolerance). A level is solved in
 closed form (Cholesky solve of its normal equations) when that optimum satisfies its inequality rows, the
@@ -43,7 +43,7 @@ class LevelRows:
     Attributes:
         E, b, e_weight: equality rows ``E·qdot = b``.
         C, lower, upper, c_weight: inequality rows ``lower ≤ C·qdot ≤ upper`` (±inf for a free side).
-        joint_c: per inequality row, whether its task is joint-space (``A = I``): foldable into the box.
+        joint_c: the inequality rows are one joint-space task (``C = I``), so they can be folded into the box.
     """
 
     E: np.ndarray
@@ -57,7 +57,7 @@ class LevelRows:
 
     @classmethod
     def gather(cls, level: Level, state: State, n: int) -> LevelRows:
-        """Collect every task's rows; ``ValueError`` naming the task on wrong shapes or non-finite rows."""
+        """Collect every task's rows; ``ValueError`` naming the task(s) on wrong shapes or non-finite rows."""
         eq: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         ineq: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         for task, weight in level.tasks:
