@@ -206,5 +206,6 @@ def test_a_reachable_target_is_tracked_exactly(position: list[float], direction:
     # Exact up to the level's damping bias, ≈ λ/σ_min² of the relative error.
     sigma_min = np.linalg.svd(J, compute_uv=False)[-1]
     damping = STACK.levels[1].damping
-    tolerance = 1e-8 * (1.0 + np.linalg.norm(step.qdot)) + 2.0 * damping / sigma_min**2 * np.linalg.norm(twist)
+    rounding = 1e-8 * (1.0 + np.linalg.norm(step.qdot))
+    tolerance = rounding + 2.0 * damping / sigma_min**2 * np.linalg.norm(twist)
     assert np.linalg.norm(J @ step.qdot - twist) <= tolerance
