@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -122,7 +123,7 @@ def track(
 
 
 def closed_loop(
-    solver_for: type[Solver] | object,
+    solver_for: Callable[[Stack], Solver],
     move: float = 2.0,
     rest: float = 2.0,
     dt: float = 0.01,
