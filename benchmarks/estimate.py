@@ -54,8 +54,8 @@ def run(args: argparse.Namespace) -> int:
         "orientation": orientation_results(trials),
         "translation": translation_results(trials),
     }
-    mekf, vqf = (results["orientation"][k]["mean_undisturbed"]["inclination"] for k in ("mekf 6D", "vqf 6D"))
-    results["mekf_over_vqf6d_inclination_undisturbed"] = mekf / vqf
+    mekf, vqf = (results["orientation"][k]["mean"]["inclination"] for k in ("mekf 6D", "vqf 6D"))
+    results["mekf_over_vqf6d_inclination"] = mekf / vqf
     print_tables(results, [t.name for t in trials])
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -99,7 +99,8 @@ def orientation_results(trials: list[BroadTrial]) -> dict:
         results[label] = {
             "trials": per_trial,
             "mean_all": _mean(list(per_trial.values())),
-            "mean_undisturbed": _mean(undisturbed),
+            "mean": _mean(undisturbed or list(per_trial.values())),
+            "mean_over": "undisturbed" if undisturbed else "all",
         }
     return results
 
@@ -208,16 +209,17 @@ def print_tables(results: dict, trial_names: list[str]) -> None:
     table.add_column("estimator")
     for name in trial_names:
         table.add_column(f"{name[:2]} incl", justify="right")
+    group = next(iter(results["orientation"].values()))["mean_over"]
     for column in ("total", "heading", "inclination"):
-        table.add_column(f"undist. {column}", justify="right")
+        table.add_column(f"{group[:7]}. {column}", justify="right")
     for label, entry in results["orientation"].items():
         cells = [f"{entry['trials'][n]['inclination']:.2f}" for n in trial_names]
-        cells += [f"{entry['mean_undisturbed'][c]:.2f}" for c in ("total", "heading", "inclination")]
+        cells += [f"{entry['mean'][c]:.2f}" for c in ("total", "heading", "inclination")]
         table.add_row(label, *cells)
     console.print(table)
-    console.print("trials: " + ", ".join(trial_names) + " (undist. = mean over the undisturbed ones)")
-    ratio = results["mekf_over_vqf6d_inclination_undisturbed"]
-    console.print(f"mekf 6D / vqf 6D inclination (undisturbed): {ratio:.2f}")
+    console.print("trials: " + ", ".join(trial_names) + f" (last columns: mean over the {group} trials)")
+    ratio = results["mekf_over_vqf6d_inclination"]
+    console.print(f"mekf 6D / vqf 6D inclination ({group}): {ratio:.2f}")
     translation = results["translation"]
     table = Table(
         title=f"Position error after a detected rest→motion onset, cm ({translation['onsets']} onsets)"

@@ -45,10 +45,15 @@ class Workspace:
         if np.any(np.asarray(self.lower) > np.asarray(self.upper)):
             raise ValueError("workspace lower bound above upper bound")
 
-    def clamp(self, position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The clamped position and a (3,) bool mask of the axes that were clamped."""
+    def limit(
+        self, position: np.ndarray, velocity: np.ndarray, accel: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Clamp the position into the box; on a face, zero the velocity and acceleration pointing out."""
         clamped = np.clip(position, self.lower, self.upper)
-        return clamped, clamped != position
+        outward = ((clamped >= self.upper) & ((velocity > 0) | (accel > 0))) | (
+            (clamped <= self.lower) & ((velocity < 0) | (accel < 0))
+        )
+        return clamped, np.where(outward, 0.0, velocity), np.where(outward, 0.0, accel)
 
 
 @dataclass(frozen=True)
@@ -117,9 +122,7 @@ class TeleopMapping:
         if speed > cfg.speed_cap:
             velocity *= cfg.speed_cap / speed
         if cfg.workspace is not None:
-            position, clamped = cfg.workspace.clamp(position)
-            velocity[clamped] = 0.0
-            accel[clamped] = 0.0
+            position, velocity, accel = cfg.workspace.limit(position, velocity, accel)
         self._position = position
         twist = np.concatenate([velocity, R0 @ world_rate])
         accel6 = np.concatenate([accel, np.zeros(3)])
@@ -201,6 +204,8 @@ class Pipeline:
             raise ValueError("calibrate needs a finite end-effector pose")
         self.translation.reset()
         self.mapping.calibrate(ee_pose, self.orientation.quat)
+        t = 0.0 if self._last_t is None or self._t0 is None else self._last_t - self._t0
+        self.last = Reference(t=t, pose=pin.SE3(ee_pose.rotation.copy(), ee_pose.translation.copy()))
 
     def update(self, sample: ImuSample) -> Reference | None:
         """Process one sample; returns the new reference, the held one after a rejection, or None before
