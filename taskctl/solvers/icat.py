@@ -122,9 +122,10 @@ class LevelRows:
         """How far ``qdot`` is from ``[lower, upper]``: weighted squared excess, worst excess, and the number
         of inequality rows at a bound."""
         value = self.A @ qdot
-        excess = np.maximum(self.lower - value, 0.0) + np.maximum(value - self.upper, 0.0)
-        at_bound = (np.abs(value - self.lower) <= 1e-9) | (np.abs(value - self.upper) <= 1e-9)
-        active = int(np.count_nonzero((self.lower < self.upper) & at_bound))
+        below, above = self.lower - value, value - self.upper
+        excess = np.maximum(np.maximum(below, above), 0.0)
+        at_bound = np.minimum(np.abs(below), np.abs(above)) <= 1e-9
+        active = int(np.count_nonzero(at_bound & (self.lower < self.upper)))
         return LevelReport(float(self.weight @ excess**2), float(excess.max()), active, Status.OK, time_us)
 
 
