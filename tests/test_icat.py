@@ -12,6 +12,7 @@ import robots.baxter as baxter
 from robots.baxter import dh
 from taskctl.solution import Status
 from taskctl.solvers import ICAT, icat_level
+from taskctl.solvers.icat import LevelRows
 from taskctl.stack import Stack
 from taskctl.task import State
 from tasks import FramePose, JointLimitTask, JointVelocityLimits
@@ -162,3 +163,18 @@ def test_invalid_constants_are_rejected(arm) -> None:
         ICAT(arm[2], beta=0.0)
     with pytest.raises(ValueError, match="every level"):
         ICAT(arm[2], levels=[[]])
+
+
+def test_level_report_measures_excess_and_active_rows() -> None:
+    rows = LevelRows(
+        A=np.eye(3),
+        lower=np.array([0.0, -np.inf, 1.0]),
+        upper=np.array([0.0, 2.0, np.inf]),
+        activation=np.ones(3),
+        reference=np.zeros(3),
+        weight=np.array([4.0, 1.0, 1.0]),
+    )
+    report = rows.report(np.array([0.5, 2.0, 3.0]), time_us=7.0)
+    # row 0 (equality) misses by 0.5 with weight 4; row 1 sits on its upper bound; row 2 is inside
+    assert report.residual == pytest.approx(4 * 0.25) and report.slack == pytest.approx(0.5)
+    assert report.active == 1 and report.status is Status.OK and report.time_us == 7.0
