@@ -49,6 +49,20 @@ def test_single_step_at_zero_pose_on_the_baxter_model() -> None:
     np.testing.assert_allclose(qdot, QDOT1_FIXED, atol=1e-4)
 
 
+def test_half_circle_twist_is_resolved_by_joint_one() -> None:
+    # sofar §7: at q = (0.6, 0, …, 0) joint 1 at 0.3 rad/s moves the DH end effector by
+    # (−0.1992, 0.29116, 0, 0, 0, 0.3). The stretched arm is near-singular, so the bell damping lets joints
+    # 3, 5, 7 (almost coaxial there) take a few mrad/s; the twist itself is reproduced to 0.1 %.
+    q = np.zeros(7)
+    q[0] = 0.6
+    J = dh.jacobian(q)
+    xdot = 0.3 * J[:, 0]
+    np.testing.assert_allclose(xdot, [-0.1992, 0.29116, 0, 0, 0, 0.3], atol=1e-4)
+    qdot = clik1_step(J, xdot)
+    np.testing.assert_allclose(qdot, [0.3, 0, 0, 0, 0, 0, 0], atol=1e-2)
+    assert np.linalg.norm(J @ qdot - xdot) < 1e-3 * np.linalg.norm(xdot)
+
+
 def test_joint_limit_level_reference_values() -> None:
     # sofar §3.10: a1 = 0.77188, ṙ1 = −4.781 → partial q̇1 = a1²·ṙ1 = −2.84852 (the bell underflows at a1).
     activation = np.zeros(7)
