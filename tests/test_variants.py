@@ -69,3 +69,13 @@ def test_unknown_or_missing_parts_are_refused() -> None:
     no_posture = Stack([[FramePose("left_gripper")], [MinJointVelocity()]])
     with pytest.raises(ValueError, match="no Posture task"):
         icat_variant(no_posture, "ik1", "posture")
+
+
+def test_reset_reaches_the_twins() -> None:
+    stack = arm_stack()[2]
+    solver = icat_variant(stack, "ik2", "minvel")
+    twin = solver.levels[1][0][0]
+    resets = []
+    twin.law.reset = lambda: resets.append("law")
+    solver.reset()
+    assert resets == ["law"]

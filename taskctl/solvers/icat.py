@@ -172,6 +172,12 @@ class ICAT(ClosedFormSolver):
             self._last.append((rows, elapsed_us(start)))
         return rho
 
+    def reset(self) -> None:
+        """Reset every task this solver resolves (also the variant twins that are not in the stack)."""
+        for level in self.levels:
+            for task, _ in level:
+                task.reset()
+
     def reports(self, qdot: np.ndarray) -> list[LevelReport]:
         """One report per level of the last solve, at the returned (clamped) ``qdot``."""
         return [rows.report(qdot, time_us) for rows, time_us in self._last]
