@@ -211,7 +211,7 @@ def print_tables(results: dict, trial_names: list[str]) -> None:
         table.add_column(f"{name[:2]} incl", justify="right")
     group = next(iter(results["orientation"].values()))["mean_over"]
     for column in ("total", "heading", "inclination"):
-        table.add_column(f"{group[:7]}. {column}", justify="right")
+        table.add_column(f"{group} {column}", justify="right")
     for label, entry in results["orientation"].items():
         cells = [f"{entry['trials'][n]['inclination']:.2f}" for n in trial_names]
         cells += [f"{entry['mean'][c]:.2f}" for c in ("total", "heading", "inclination")]

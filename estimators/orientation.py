@@ -121,6 +121,8 @@ class MekfNoise:
         rest_gyro: gyro σ used for the zero-rate bias update at rest [rad/s].
         rest_speed: velocity σ of the zero-velocity update at rest [m/s].
         initial_tilt, initial_bias: initial σ of tilt [rad] and gyro bias [rad/s].
+        initial_heading: initial σ of heading [rad]: small, because the 6D heading is *defined* by the start
+            (zero); a large unobservable variance would leak into the bias through the linearisation.
     """
 
     gyro: float = 5e-4
@@ -131,6 +133,7 @@ class MekfNoise:
     rest_gyro: float = 0.01
     rest_speed: float = 0.01
     initial_tilt: float = np.radians(5.0)
+    initial_heading: float = np.radians(0.1)
     initial_bias: float = np.radians(0.5)
 
 
@@ -166,7 +169,7 @@ class MekfFilter(OrientationFilter):
         self._kf = KalmanFilter(dim_x=9, dim_z=3)
         self._kf.x = np.zeros(9)  # 1-D state: filterpy then keeps z and y 1-D too
         self._kf.P = np.diag(
-            [n.initial_tilt**2] * 2 + [np.pi**2] + [n.initial_bias**2] * 3 + [n.rest_speed**2] * 3
+            [n.initial_tilt**2] * 2 + [n.initial_heading**2] + [n.initial_bias**2] * 3 + [n.rest_speed**2] * 3
         )
         self._F = np.eye(9)
         self._H_accel = np.zeros((3, 9))

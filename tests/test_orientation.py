@@ -55,9 +55,8 @@ def test_filters_track_a_synthetic_rotation(name: str, wobbling) -> None:
     quats = run_filter(name, {}, wobbling.recording)
     incl = inclination_error(quats, wobbling.quat)
     assert incl[100:].max() < 1.5, name
-    # Heading is unobservable without a magnetometer; every filter starts at zero heading, like the truth.
-    # The MEKF's heading drifts more than VQF's (its vertical bias is pulled by the tilt updates).
-    assert angle_error(quats, wobbling.quat)[100:].max() < (10.0 if name == "mekf" else 3.0), name
+    # heading is unobservable without a magnetometer; every filter starts at zero heading, like the truth
+    assert angle_error(quats, wobbling.quat)[100:].max() < 3.0, name
 
 
 def test_mekf_estimates_gyro_bias_and_reports_covariance() -> None:
