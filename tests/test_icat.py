@@ -11,7 +11,7 @@ from solver_cases import TASK, FixedRows, arm_stack, make_state
 import robots.baxter as baxter
 from robots.baxter import dh
 from taskctl.solution import Status
-from taskctl.solvers import ICAT, icat_level
+from taskctl.solvers import DEFAULT, ICAT, SOFAR_2020, Regularization, icat_level
 from taskctl.solvers.icat import LevelRows
 from taskctl.stack import Stack
 from taskctl.task import State
@@ -22,10 +22,10 @@ TWIST_2020 = np.array([-0.000529, 0.387769, 0.0, 0.0, 0.0, 0.20016])
 QDOT1_FIXED = np.array([0.275135, 9.3e-5, 0.007465, -8.5e-6, -0.002095, -1.1e-4, -0.003481])
 
 
-def clik1_step(J: np.ndarray, xdot: np.ndarray) -> np.ndarray:
+def clik1_step(J: np.ndarray, xdot: np.ndarray, regularization: Regularization = SOFAR_2020) -> np.ndarray:
     """Safety level (inactive at q = 0: zero activations) then the tracking level (A = I)."""
-    rho, Q = icat_level(np.zeros(7), None, np.eye(7), np.zeros(7), np.zeros(7))
-    rho, _ = icat_level(rho, Q, J, np.ones(6), xdot)
+    rho, Q = icat_level(np.zeros(7), None, np.eye(7), np.zeros(7), np.zeros(7), regularization)
+    rho, _ = icat_level(rho, Q, J, np.ones(6), xdot, regularization)
     return rho
 
 
@@ -52,7 +52,7 @@ def test_single_step_at_zero_pose_on_the_baxter_model() -> None:
 def test_half_circle_twist_is_resolved_by_joint_one() -> None:
     # sofar §7: at q = (0.6, 0, …, 0) joint 1 at 0.3 rad/s moves the DH end effector by
     # (−0.1992, 0.29116, 0, 0, 0, 0.3). The stretched arm is near-singular, so the bell damping lets joints
-    # 3, 5, 7 (almost coaxial there) take a few mrad/s; the twist itself is reproduced to 0.1 %.
+    # 3, 5, 7 (almost coaxial there) take a few mrad/s with the 2020 constants; the twist is kept to 0.1 %.
     q = np.zeros(7)
     q[0] = 0.6
     J = dh.jacobian(q)
@@ -61,6 +61,10 @@ def test_half_circle_twist_is_resolved_by_joint_one() -> None:
     qdot = clik1_step(J, xdot)
     np.testing.assert_allclose(qdot, [0.3, 0, 0, 0, 0, 0, 0], atol=1e-2)
     assert np.linalg.norm(J @ qdot - xdot) < 1e-3 * np.linalg.norm(xdot)
+    # the default amplitude (1e−4 instead of 1) damps 40× less: joint 1 alone to 2e−4 rad/s
+    qdot = clik1_step(J, xdot, DEFAULT)
+    np.testing.assert_allclose(qdot, [0.3, 0, 0, 0, 0, 0, 0], atol=2e-4)
+    assert np.linalg.norm(J @ qdot - xdot) < 1e-4 * np.linalg.norm(xdot)
 
 
 def test_joint_limit_level_reference_values() -> None:
@@ -172,9 +176,7 @@ def test_singular_jacobian_gives_a_finite_bounded_command() -> None:
     assert solution.ok and np.all(np.abs(solution.qdot) <= model.v_max)
 
 
-def test_invalid_constants_are_rejected(arm) -> None:
-    with pytest.raises(ValueError, match="beta"):
-        ICAT(arm[2], beta=0.0)
+def test_invalid_levels_are_rejected(arm) -> None:
     with pytest.raises(ValueError, match="every level"):
         ICAT(arm[2], levels=[[]])
 

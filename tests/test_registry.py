@@ -11,7 +11,7 @@ from hypothesis.extra.numpy import arrays
 from solver_cases import TASK, arm_stack, make_state
 
 from taskctl.solution import Solver
-from taskctl.solvers import DEFAULT_CHAIN, Weighter, describe, make, names
+from taskctl.solvers import DEFAULT_CHAIN, SOFAR_2020, Weighter, describe, make, names
 
 EXPECTED = {
     "hqp",
@@ -55,7 +55,7 @@ def test_every_solver_builds_and_solves_the_standard_stack(name: str) -> None:
 def test_options_reach_the_constructor() -> None:
     stack = arm_stack()[2]
     assert make("jtranspose", stack, dead_band=0.5).dead_band == 0.5
-    assert make("icat-ik2-minvel", stack, eta=1.0).eta == 1.0
+    assert make("icat-ik2-minvel", stack, regularization=SOFAR_2020).regularization is SOFAR_2020
     chain = make("weighter", stack, chain=("hqp", "jtranspose"))
     assert isinstance(chain, Weighter) and [s.name for s in chain.solvers] == ["hqp", "jtranspose"]
 

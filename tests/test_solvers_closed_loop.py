@@ -118,7 +118,8 @@ def test_recorded_half_circle_reproduces_the_2020_reference_numbers(name: str, s
     stack = standard_stack(model, q_posture=q0)
     model.update(q0)
     source = SofarMat.from_dir(shared_data / "sofar", model.frame_pose(FRAME))
-    result = track(solvers.make(name, stack), stack, model, source, q0)
+    options = {"regularization": solvers.SOFAR_2020} if name.startswith("icat") else {}
+    result = track(solvers.make(name, stack, **options), stack, model, source, q0)
     t = np.arange(len(result.position_error)) * 0.01
     onset, steady = (t >= 1.0) & (t < 1.5), (t >= 1.5) & (t <= 4.95)
     measured = {
@@ -133,3 +134,20 @@ def test_recorded_half_circle_reproduces_the_2020_reference_numbers(name: str, s
     assert result.failures == 0 and result.velocity_excess <= 1e-12 and result.bound_excess <= 1e-12
     if name == "analytic6":  # the real arm's Jacobian (not the 2020 6-dof DH model) tracks better
         assert measured["steady_max"] < 0.3
+
+
+def test_default_regularization_tracks_the_recorded_half_circle_far_better(shared_data) -> None:
+    # Amplitude 1e−4 instead of the 2020's 1: the stretched arm's radial direction is no longer damped away.
+    # Measured: onset 6.6 mm / 0.017 rad (a sharper reaction to the onset sample), steady max 0.03 mm,
+    # RMS 0.004 mm, 1e−4 mm after the rest (2020 constants: 5.1 / 0.0034, 0.82, 0.46, 2.1 mm).
+    model = baxter.load("left", limits="sofar")
+    q0 = np.zeros(7)
+    stack = standard_stack(model, q_posture=q0)
+    model.update(q0)
+    source = SofarMat.from_dir(shared_data / "sofar", model.frame_pose(FRAME))
+    result = track(solvers.make("icat-ik1-minvel", stack), stack, model, source, q0)
+    t = np.arange(len(result.position_error)) * 0.01
+    steady = (t >= 1.5) & (t <= 4.95)
+    assert result.position_error[steady].max() < 1e-4 and result.position_error[-1] < 1e-5
+    assert result.position_error[(t >= 1.0) & (t < 1.5)].max() < 1e-2
+    assert result.failures == 0 and result.velocity_excess <= 1e-12 and result.bound_excess <= 1e-12

@@ -10,16 +10,19 @@ from taskctl.solvers.base import ClosedFormSolver
 from taskctl.solvers.icat import ICAT, icat_level
 from taskctl.solvers.jtranspose import JacobianTranspose
 from taskctl.solvers.registry import DEFAULT_CHAIN, describe, make, names
-from taskctl.solvers.regpinv import damped_pinv, regularized_pinv
+from taskctl.solvers.regpinv import DEFAULT, SOFAR_2020, Regularization, damped_pinv
 from taskctl.solvers.variants import icat_variant
 from taskctl.solvers.weighter import Weighter
 
 __all__ = [
+    "DEFAULT",
     "DEFAULT_CHAIN",
+    "SOFAR_2020",
     "ICAT",
     "Analytic6Dof",
     "ClosedFormSolver",
     "JacobianTranspose",
+    "Regularization",
     "Weighter",
     "damped_pinv",
     "describe",
@@ -27,5 +30,4 @@ __all__ = [
     "icat_variant",
     "make",
     "names",
-    "regularized_pinv",
 ]

@@ -29,7 +29,7 @@ import numpy as np
 
 from taskctl.solution import LevelReport, Status
 from taskctl.solvers.base import ClosedFormSolver, elapsed_us
-from taskctl.solvers.regpinv import BETA_ICAT, ETA_ICAT, regularized_pinv, regularized_pinv_pair
+from taskctl.solvers.regpinv import DEFAULT, Regularization
 from taskctl.stack import Stack
 from taskctl.task import State, Task
 
@@ -42,9 +42,7 @@ def icat_level(
     J: np.ndarray,
     activation: np.ndarray,
     xdot: np.ndarray,
-    *,
-    eta: float = ETA_ICAT,
-    beta: float = BETA_ICAT,
+    regularization: Regularization = DEFAULT,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One level of the iCAT recursion: ``(ρ_k, Q_k)`` from ``(ρ_{k−1}, Q_{k−1})``.
 
@@ -54,14 +52,14 @@ def icat_level(
         J: the level's task matrix (m×n).
         activation: the level's row activations (m,) in [0, 1].
         xdot: the level's desired task rates (m,).
-        eta, beta: regularization constants (see :func:`~taskctl.solvers.regpinv.regularized_pinv`).
+        regularization: constants of the regularized pseudo-inverses.
     """
     if Q is None:
-        X_pinv = regularized_pinv(J, activation, eta=eta, beta=beta)
+        X_pinv = regularization.pinv(J, activation)
         W = J @ X_pinv
         return rho + X_pinv @ (W @ (xdot - J @ rho)), np.eye(J.shape[1]) - X_pinv @ J
     X = J @ Q
-    X_pinv_Q, X_pinv = regularized_pinv_pair(X, activation, Q, eta=eta, beta=beta)
+    X_pinv_Q, X_pinv = regularization.pinv_pair(X, activation, Q)
     W = X @ X_pinv_Q
     QX_pinv = Q @ X_pinv
     return rho + QX_pinv @ (W @ (xdot - J @ rho)), Q - QX_pinv @ X
@@ -108,14 +106,14 @@ class LevelRows:
         )
 
     def resolve(
-        self, rho: np.ndarray, Q: np.ndarray | None, eta: float, beta: float
+        self, rho: np.ndarray, Q: np.ndarray | None, regularization: Regularization
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """:func:`icat_level` on these rows scaled by √weight; an inactive level changes nothing."""
         if not self.activation.any():
             return rho, Q
         scale = np.sqrt(self.weight)
         return icat_level(
-            rho, Q, scale[:, None] * self.A, self.activation, scale * self.reference, eta=eta, beta=beta
+            rho, Q, scale[:, None] * self.A, self.activation, scale * self.reference, regularization
         )
 
     def report(self, qdot: np.ndarray, time_us: float) -> LevelReport:
@@ -137,8 +135,9 @@ class ICAT(ClosedFormSolver):
         levels: ``(task, weight)`` levels to resolve instead of the stack's own (the 2020 variants swap the
             tracking law or keep one optimization task, see :mod:`taskctl.solvers.variants`); the hard limits
             are always the stack's.
-        eta: weight of the ``(I − Q)ᵀ(I − Q)`` term (2020: 5).
-        beta: bell constant of the singular-value regularization (2020: −ln 0.5 / 1e−6).
+        regularization: η, β and amplitude of the regularized pseudo-inverses (default
+            :data:`~taskctl.solvers.regpinv.DEFAULT`; the 2020 ones are
+            :data:`~taskctl.solvers.regpinv.SOFAR_2020`).
         name: the name reported in each Solution.
     """
 
@@ -147,18 +146,15 @@ class ICAT(ClosedFormSolver):
         stack: Stack,
         *,
         levels: Sequence[LevelTasks] | None = None,
-        eta: float = ETA_ICAT,
-        beta: float = BETA_ICAT,
+        regularization: Regularization = DEFAULT,
         name: str = "icat",
     ) -> None:
         super().__init__(stack)
-        if not (np.isfinite(eta) and eta >= 0 and np.isfinite(beta) and beta > 0):
-            raise ValueError(f"need finite eta >= 0 and beta > 0, got eta={eta}, beta={beta}")
         source = [lvl.tasks for lvl in stack.levels] if levels is None else levels
         self.levels = [list(level) for level in source]
         if any(not level for level in self.levels):
             raise ValueError("iCAT needs a task in every level")
-        self.eta, self.beta, self.name = float(eta), float(beta), name
+        self.regularization, self.name = regularization, name
         self._last: list[tuple[LevelRows, float]] = []
 
     def command(self, state: State) -> np.ndarray:
@@ -168,7 +164,7 @@ class ICAT(ClosedFormSolver):
         for level in self.levels:
             start = time.perf_counter()
             rows = LevelRows.of(level, state)
-            rho, Q = rows.resolve(rho, Q, self.eta, self.beta)
+            rho, Q = rows.resolve(rho, Q, self.regularization)
             self._last.append((rows, elapsed_us(start)))
         return rho
 

@@ -19,6 +19,7 @@ variants are defined by those task laws.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from taskctl.solvers.icat import ICAT, LevelTasks
 from taskctl.stack import Stack
@@ -76,7 +77,7 @@ def variant_levels(stack: Stack, tracking: str, optimization: str) -> list[Level
     return [*levels[:-1], kept]
 
 
-def icat_variant(stack: Stack, tracking: str, optimization: str, **options: float) -> ICAT:
-    """The iCAT solver ``icat-<tracking>-<optimization>`` on ``stack`` (options: ``eta``, ``beta``)."""
+def icat_variant(stack: Stack, tracking: str, optimization: str, **options: Any) -> ICAT:
+    """The iCAT solver ``icat-<tracking>-<optimization>`` on ``stack`` (options: ``regularization``)."""
     levels = variant_levels(stack, tracking, optimization)
     return ICAT(stack, levels=levels, name=f"icat-{tracking}-{optimization}", **options)
