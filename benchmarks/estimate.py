@@ -14,14 +14,17 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 from rich.console import Console
 from rich.table import Table
 
 from estimators.gravity import RestDetector, gravity_magnitude
+from estimators.mapping import Pipeline, PipelineConfig
 from estimators.orientation import make_orientation_filter
 from estimators.readers import BroadTrial, read_broad
 from estimators.rotations import quat_conjugate, quat_multiply, quat_to_matrix
@@ -53,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
     results = {
         "orientation": orientation_results(trials),
         "translation": translation_results(trials),
+        "pipeline_us_per_sample": pipeline_timing(trials[0].recording),
     }
     mekf, vqf = (results["orientation"][k]["mean"]["inclination"] for k in ("mekf 6D", "vqf 6D"))
     results["mekf_over_vqf6d_inclination"] = mekf / vqf
@@ -203,6 +207,22 @@ def _horizon_errors(t: np.ndarray, path: np.ndarray, opt_pos: np.ndarray, start:
     return out
 
 
+def pipeline_timing(recording: Recording, samples: int = 5000) -> dict[str, float]:
+    """Wall time of ``Pipeline.update`` [µs per sample] (calibrated, clutch engaged) for each estimator."""
+    timings = {}
+    stream = list(recording.window(0, samples).samples())
+    for estimator in ("vqf", "mekf"):
+        pipeline = Pipeline(PipelineConfig(estimator, recording.sample_period))
+        pipeline.update(stream[0])
+        pipeline.calibrate(pin.SE3.Identity())
+        pipeline.clutch(True)
+        start = time.perf_counter()
+        for sample in stream[1:]:
+            pipeline.update(sample)
+        timings[estimator] = 1e6 * (time.perf_counter() - start) / (len(stream) - 1)
+    return timings
+
+
 def print_tables(results: dict, trial_names: list[str]) -> None:
     console = Console(width=132)
     table = Table(title="Orientation RMSE during movement (deg) (BROAD metric)")
@@ -234,3 +254,5 @@ def print_tables(results: dict, trial_names: list[str]) -> None:
             cells.append("—" if entry is None else f"{entry['median_cm']:.1f} / {entry['p90_cm']:.1f}")
         table.add_row(method, *cells)
     console.print(table)
+    timing = ", ".join(f"{k} {v:.0f} µs" for k, v in results["pipeline_us_per_sample"].items())
+    console.print(f"Pipeline.update per sample (calibration → filter → translation → mapping): {timing}")

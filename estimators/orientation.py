@@ -70,7 +70,8 @@ class VqfFilter(OrientationFilter):
     """VQF, 6D (gyro + accel) or 9D (+ magnetometer, when ``magnetometer`` is set and samples carry one).
 
     VQF runs at a fixed ``sample_period``; to honour measured time steps the gyro reading is scaled by
-    ``dt / sample_period`` so that each update integrates the true angle ``ω·dt``.
+    ``dt / sample_period`` so that each update integrates the true angle ``ω·dt`` (VQF's bias estimate is then
+    exact for steady streams and approximate under heavy jitter).
 
     The covariance is nominal (VQF does not expose one): inclination σ = 1° (its BROAD accuracy with margin);
     heading σ = 3° in 9D, and in 6D the bias uncertainty integrated since start (heading is unobservable).
@@ -101,9 +102,7 @@ class VqfFilter(OrientationFilter):
             np.radians(3.0) if use_mag else min(np.pi, np.radians(1.0) + bias_sigma * self._elapsed)
         )
         covariance = np.diag([np.radians(1.0) ** 2, np.radians(1.0) ** 2, heading_sigma**2])
-        return OrientationEstimate(
-            quat_normalize(quat), bias / scale, bool(self._vqf.getRestDetected()), covariance
-        )
+        return OrientationEstimate(quat_normalize(quat), bias, bool(self._vqf.getRestDetected()), covariance)
 
 
 @dataclass(frozen=True)

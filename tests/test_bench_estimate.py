@@ -67,6 +67,7 @@ def test_bench_on_a_synthetic_trial(tmp_path: Path, capsys) -> None:
     assert orientation["mekf 6D"]["mean"]["inclination"] < 1.0
     assert orientation["gyro integration"]["mean"]["inclination"] < 2.0  # no bias here: only noise drift
     assert results["translation"]["onsets"] >= 1
+    assert set(results["pipeline_us_per_sample"]) == {"vqf", "mekf"}
     errors = results["translation"]["methods"]["translation filter"]["1s"]
     assert errors["n"] >= 1 and errors["median_cm"] < 10.0
     printed = capsys.readouterr().out
