@@ -6,8 +6,9 @@ part. BROAD's optical orientation is already synchronised and aligned to the IMU
 alignment is fitted. For 6D filters heading is unobservable: their inclination is the fair figure.
 
 Translation: at each detected rest→motion onset, the position error after 1, 2, 3, 5 s of plain double
-integration (v0 = 0) and of the translation filter (clutch engaged at the onset, ZUPT, leak), both on VQF 9D
-world acceleration, against the optical displacement.
+integration (v0 = 0) and of the translation filter (clutch engaged at the onset, ZUPT, with its default
+velocity leak and without), all on VQF 9D world acceleration, against the optical displacement. Last, the
+wall time of one ``Pipeline.update``.
 """
 
 from __future__ import annotations
@@ -33,6 +34,11 @@ from estimators.translation import TranslationFilter
 
 DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "broad"
 HORIZONS = (1.0, 2.0, 3.0, 5.0)  # s
+TRANSLATION_METHODS = {  # label -> velocity leak time [s] of the translation filter (None: plain integration)
+    "double integration": None,
+    "translation filter": TranslationFilter().leak_time,
+    "translation filter, no leak": np.inf,
+}
 ESTIMATORS = {  # label -> (filter name, options)
     "vqf 9D": ("vqf", {"magnetometer": True}),
     "vqf 6D": ("vqf", {}),
@@ -142,7 +148,7 @@ def detect_onsets(recording: Recording) -> tuple[list[Onset], np.ndarray]:
 
 
 def translation_results(trials: list[BroadTrial]) -> dict:
-    errors: dict[str, dict[float, list[float]]] = {"double integration": {}, "translation filter": {}}
+    errors: dict[str, dict[float, list[float]]] = {name: {} for name in TRANSLATION_METHODS}
     for trial in trials:
         recording = trial.recording
         quats = run_filter("vqf", {"magnetometer": True}, recording)
@@ -150,10 +156,11 @@ def translation_results(trials: list[BroadTrial]) -> dict:
         onsets, rest = detect_onsets(recording)
         for onset in onsets:
             world = specific_force - np.array([0.0, 0.0, onset.gravity])
-            for method, path in (
-                ("double integration", _double_integration(recording.t, world, onset.index)),
-                ("translation filter", _filtered(recording.t, world, rest, onset.index)),
-            ):
+            for method, leak_time in TRANSLATION_METHODS.items():
+                if leak_time is None:
+                    path = _double_integration(recording.t, world, onset.index)
+                else:
+                    path = _filtered(recording.t, world, rest, onset.index, leak_time)
                 for horizon, error in _horizon_errors(recording.t, path, trial.opt_pos, onset.index).items():
                     errors[method].setdefault(horizon, []).append(error)
     summary: dict = {"onsets": 0, "methods": {}}
@@ -183,11 +190,11 @@ def _double_integration(t: np.ndarray, world: np.ndarray, start: int) -> np.ndar
     return np.vstack([np.zeros(3), np.cumsum(0.5 * (velocity[1:] + velocity[:-1]) * dt, axis=0)])
 
 
-def _filtered(t: np.ndarray, world: np.ndarray, rest: np.ndarray, start: int) -> np.ndarray:
+def _filtered(t: np.ndarray, world: np.ndarray, rest: np.ndarray, start: int, leak_time: float) -> np.ndarray:
     """Positions of the translation filter engaged at the onset."""
     part = _window(t, start)
     tt, a, still = t[part], world[part], rest[part]
-    kf = TranslationFilter()
+    kf = TranslationFilter(leak_time=leak_time)
     kf.clutch(True)
     positions = np.zeros((tt.size, 3))
     for i in range(1, tt.size):

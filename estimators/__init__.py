@@ -29,6 +29,7 @@ from estimators.readers import (
     write_imu_csv,
 )
 from estimators.samples import ImuSample, ReadReport, Recording, SampleValidator, SensorLimits
+from estimators.simulate import SimulatedImu, simulate_imu
 from estimators.translation import TranslationFilter, TranslationState
 
 __all__ = [
@@ -52,6 +53,7 @@ __all__ = [
     "RestDetector",
     "SampleValidator",
     "SensorLimits",
+    "SimulatedImu",
     "TeleopMapping",
     "TranslationFilter",
     "TranslationState",
@@ -68,5 +70,6 @@ __all__ = [
     "read_rosbag",
     "read_sensor_logger",
     "read_sofar",
+    "simulate_imu",
     "write_imu_csv",
 ]
