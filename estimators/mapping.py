@@ -30,6 +30,7 @@ from taskctl.reference import Reference
 
 NO_ORIENTATION = "no_orientation"
 NON_FINITE_OUTPUT = "non_finite_output"
+FILTER_DIVERGED = "filter_diverged"
 
 
 @dataclass(frozen=True)
@@ -154,11 +155,14 @@ class Pipeline:
 
     * ``update(sample) -> Reference | None``: None until :meth:`calibrate` was called; a bad sample (wrong
       shape, NaN/inf, out of range, time backwards or duplicated, no quaternion for ``phone``) is rejected and
-      counted in :attr:`rejected`, and the last good reference is returned (held).
+      counted in :attr:`rejected`, and the last good reference is returned (held). An orientation filter
+      whose state turns non-finite is restarted (counted as ``filter_diverged``).
     * ``calibrate(ee_pose)``: align the device with the end effector now (needs one accepted sample).
     * ``clutch(engaged)``: translation integrates only while engaged.
-    * ``rejected``: counts per reason; ``gaps``: how many steps longer than the translation filter's
-      ``max_step`` reset the translation velocity (a stream gap of seconds never integrates).
+    * ``rejected``: counts per reason; ``accepted``: samples the filters used (a ``non_finite_output``
+      rejection withholds the reference of a used sample, so it is counted in both); ``gaps``: how many
+      steps longer than the translation filter's ``max_step`` reset the translation velocity (a stream
+      gap of seconds never integrates).
     """
 
     def __init__(
@@ -171,9 +175,7 @@ class Pipeline:
     ) -> None:
         self.config = cfg = config or PipelineConfig()
         self.calibration = calibration or ImuCalibration()
-        self.filter: OrientationFilter = make_orientation_filter(
-            cfg.estimator, cfg.sample_period, **cfg.filter_options
-        )
+        self.filter: OrientationFilter = self._new_filter()
         self.translation = translation or TranslationFilter()
         self.rest_detector = rest or RestDetector()
         self.gravity = GravityEstimator()
@@ -187,6 +189,10 @@ class Pipeline:
         self._validator = SampleValidator(cfg.limits)
         self._t0: float | None = None
         self._last_t: float | None = None
+
+    def _new_filter(self) -> OrientationFilter:
+        cfg = self.config
+        return make_orientation_filter(cfg.estimator, cfg.sample_period, **cfg.filter_options)
 
     def clutch(self, engaged: bool) -> None:
         """Engage (translation restarts from zero velocity) or release (the translation reference holds)."""
@@ -216,7 +222,6 @@ class Pipeline:
         if reason is not None:
             self.rejected[reason] += 1
             return self.last
-        self.accepted += 1
         sample = self.calibration.apply(sample)
         dt = 0.0 if self._last_t is None else sample.t - self._last_t
         self._last_t = sample.t
@@ -224,7 +229,13 @@ class Pipeline:
         if dt > self.translation.max_step:
             self.gaps += 1
             self.rest_detector.reset()
-        self.orientation = estimate = self.filter.update(sample, dt)
+        estimate = self.filter.update(sample, dt)
+        if not (np.isfinite(estimate.quat).all() and np.isfinite(estimate.covariance).all()):
+            self.rejected[FILTER_DIVERGED] += 1  # restart the filter from the next sample
+            self.filter = self._new_filter()
+            return self.last
+        self.orientation = estimate
+        self.accepted += 1
         self.rest = self.rest_detector.update(sample.t, sample.gyro, sample.accel, self.gravity.value)
         if self.rest:
             self.gravity.update(sample.accel)

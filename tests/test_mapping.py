@@ -143,6 +143,19 @@ def test_pipeline_rejects_and_holds() -> None:
     assert phone.update(ImuSample(0.0, np.zeros(3), G)) is None and phone.rejected["no_orientation"] == 1
 
 
+def test_a_diverged_filter_is_restarted_and_counted() -> None:
+    pipeline = Pipeline(PipelineConfig("mekf"))
+    pipeline.update(ImuSample(0.0, np.zeros(3), G))
+    pipeline.calibrate(EE)
+    held = pipeline.update(ImuSample(0.01, np.zeros(3), G))
+    broken = pipeline.filter
+    broken.quat = np.full(4, np.nan)  # what a numerical blow-up would leave behind
+    assert pipeline.update(ImuSample(0.02, np.zeros(3), G)) is held
+    assert pipeline.rejected == {"filter_diverged": 1} and pipeline.filter is not broken
+    assert pipeline.accepted == 2  # every sample is either accepted or rejected, once
+    assert np.isfinite(pipeline.update(ImuSample(0.03, np.zeros(3), G)).pose.rotation).all()
+
+
 values = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
     st.floats(-50, 50),
