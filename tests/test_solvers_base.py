@@ -10,7 +10,7 @@ from solver_cases import TASK, FixedRows, arm_stack, make_state
 
 from taskctl.solution import Status
 from taskctl.solvers import make
-from taskctl.solvers.base import ClosedFormSolver, check_state, clamp, pose_rows, pose_tasks
+from taskctl.solvers.base import ClosedFormSolver, check_state, clamp, pose_rows, pose_tasks, scale_into
 from taskctl.stack import Stack
 from taskctl.task import Rows, State, Task
 from tasks import FramePose, MinJointVelocity
@@ -62,13 +62,32 @@ def test_errors_become_failed_solutions(command, message: str) -> None:
     np.testing.assert_array_equal(solution.qdot, np.zeros(7))
 
 
-def test_commands_are_clamped_to_the_stack_bounds() -> None:
+def test_commands_keep_their_direction_within_the_speed_limits() -> None:
     model, q0, stack = arm_stack()
     state = make_state(model, q0)
-    lower, upper = stack.bounds(state)
-    solution = Constant(stack, np.full(7, 100.0)).solve(state)
+    command = np.array([3.0, 0.0, 0.0, 0.0, 0.0, 0.0, -2.0])  # twice s0's 1.5 rad/s, half w2's 4 rad/s
+    solution = Constant(stack, command).solve(state)
     assert solution.ok
-    np.testing.assert_array_equal(solution.qdot, upper)
+    np.testing.assert_allclose(solution.qdot, command / 2, atol=1e-15)
+
+
+def test_then_clamped_into_the_stack_bounds() -> None:
+    model, _, stack = arm_stack()
+    q = model.q_max - 0.001  # every joint 1 mrad below its upper limit: bounds of 0.05 rad/s upward
+    state = make_state(model, q)
+    lower, upper = stack.bounds(state)
+    for keep_direction in (True, False):
+        solver = Constant(stack, np.full(7, 100.0))
+        solver.keep_direction = keep_direction
+        solution = solver.solve(state)
+        assert solution.ok
+        np.testing.assert_allclose(solution.qdot, upper, atol=1e-15)
+    assert np.all(upper < 0.06)
+
+
+def test_scale_into() -> None:
+    np.testing.assert_array_equal(scale_into(np.array([2.0, -1.0]), np.array([1.0, 1.0])), [1.0, -0.5])
+    np.testing.assert_array_equal(scale_into(np.array([0.5, -1.0]), np.array([1.0, 1.0])), [0.5, -1.0])
 
 
 def test_pose_tasks_by_frame_or_name() -> None:

@@ -4,7 +4,8 @@ The 6×6 Jacobian is the real arm's pose-task Jacobian at the current ``q`` with
 removed (not a separate 6-dof DH model with wrong offsets, B13), so the locked joint may sit anywhere. It is
 inverted with the bell-damped SVD ``V·diag(σ / (σ² + p(σ)²))·Uᵀ``, ``p(σ) = exp(−β σ²)`` (2020 HEAD:
 β = −ln 0.5 / 1e−5, half damping at σ ≈ 3.2e−3) and applied to the pose task's desired twist (its own law,
-e.g. ``v_ref + K·e``). The locked joint's velocity is 0; the command is clamped to the stack's hard bounds.
+e.g. ``v_ref + K·e``). The locked joint's velocity is 0; the command is scaled into the speed limits, then
+clamped to the stack's hard bounds (see :class:`~taskctl.solvers.base.ClosedFormSolver`).
 """
 
 from __future__ import annotations

@@ -35,12 +35,25 @@ def clamp(qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     return np.clip(qdot, lower, upper)
 
 
+def scale_into(qdot: np.ndarray, v_max: np.ndarray) -> np.ndarray:
+    """``qdot`` scaled uniformly so that every ``|qdot_i| ≤ v_max_i`` [rad/s]: the direction, hence the
+    task-space direction, is kept (the Sat[] of Simetti & Casalino)."""
+    peak = float(np.max(np.abs(qdot) / v_max))
+    return qdot / peak if peak > 1.0 else qdot
+
+
 class ClosedFormSolver(Solver):
-    """A solver computing one unconstrained command, then clamped to the stack's hard bounds.
+    """A solver computing one unconstrained command, then saturated into the hard limits.
 
     Subclasses implement :meth:`command`; :meth:`solve` validates the state, turns numerical errors and
-    non-finite results into a failed Solution (zero velocity, with the reason) and clamps.
+    non-finite results into a failed Solution (zero velocity, with the reason) and saturates: with
+    ``keep_direction`` the command is first scaled uniformly into the joints' speed limits ``±v_max``
+    (:func:`scale_into`), then clamped joint by joint into the stack's hard bounds (:func:`clamp`; this binds
+    near a position limit, where scaling would stop the whole arm).
     """
+
+    #: Scale into the speed limits before the clamp (pseudo-inverse solvers), or only clamp.
+    keep_direction: bool = True
 
     @abstractmethod
     def command(self, state: State) -> np.ndarray:
@@ -68,6 +81,8 @@ class ClosedFormSolver(Solver):
         raw = self.command(state)
         if not np.all(np.isfinite(raw)):
             raise FloatingPointError("non-finite command")
+        if self.keep_direction:
+            raw = scale_into(raw, state.model.v_max)
         return clamp(raw, lower, upper)
 
 

@@ -10,10 +10,12 @@ resolved in order by the recursion (sofar §3.11), starting from ``ρ₀ = 0``, 
     Q_k = Q_{k−1}·(I − X^{#,A_k,I}·X)
 
 with the regularized pseudo-inverse ``X^{#,A,Q}`` of :mod:`taskctl.solvers.regpinv`. The command is the last
-ρ, clamped joint by joint to the stack's hard bounds (:func:`~taskctl.solvers.base.clamp`; the paper's
-direction-preserving Sat[] is not used, because one joint near its position bound would then stall the whole
-arm). The top-level joint-limit task keeps the joints out of their limit band, so the clamp binds only when
-the stack asks for more than the speed limits allow.
+ρ, scaled uniformly into the speed limits (the paper's Sat[], applied once at the end) and then clamped joint
+by joint into the stack's hard bounds (see :class:`~taskctl.solvers.base.ClosedFormSolver`). Keeping the
+direction matters for targets out of reach: on the benchmark's ``phone`` and ``joint-limit`` scenarios a
+per-joint clamp alone let the arm wander (1.3 m and 0.26 m worst error, kinematic) where the scaled command
+stays within 0.15 m and 0.20 m, like the HQP. The top-level joint-limit task keeps the joints out of their
+limit band, so the clamp rarely binds.
 
 Inequality tasks enter through their ``reference`` (the rate back toward their valid region) and their
 activation (0 in the valid region), as in the paper; no QP is solved.

@@ -7,7 +7,9 @@ velocity error ``ė = v_ref − J·q̇_prev`` (m/s, rad/s)::
     Kp = diag(wp₁₋₃·‖e_p‖, wp₄₋₆·‖e_o‖) / dt,   Kd = diag(wd₁₋₃·‖ė_p‖, wd₄₋₆·‖ė_o‖) / dt
 
 i.e. ``Jᵀ·K·e`` is a joint displacement per control period ``dt``. The proportional term is off while ``‖e‖``
-is within ``dead_band``; the command is then clamped to the stack's hard bounds. The 2020 defaults are
+is within ``dead_band``; the command is then clamped joint by joint to the stack's hard bounds, as the 2020
+``sat(·, −1, 1)`` (a gradient step gains nothing from keeping its direction: scaling it made the
+``joint-limit`` scenario's worst error 0.29 m instead of 0.08 m). The 2020 defaults are
 ``wp = (20, 20, 20, 2, 2, 2)`` and no velocity term. Unlike the 2020 node (which returned zeros, B12) this
 moves the robot; because the gain grows with the error, it lags a moving target by about a centimetre.
 """
@@ -49,6 +51,7 @@ class JacobianTranspose(ClosedFormSolver):
     """
 
     name = "jtranspose"
+    keep_direction = False
 
     def __init__(
         self,
