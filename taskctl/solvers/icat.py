@@ -13,9 +13,9 @@ with the regularized pseudo-inverse ``X^{#,A,Q}`` of :mod:`taskctl.solvers.regpi
 ρ, scaled uniformly into the speed limits (the paper's Sat[], applied once at the end) and then clamped joint
 by joint into the stack's hard bounds (see :class:`~taskctl.solvers.base.ClosedFormSolver`). Keeping the
 direction matters for targets out of reach: on the benchmark's ``phone`` and ``joint-limit`` scenarios a
-per-joint clamp alone let the arm wander (1.3 m and 0.26 m worst error, kinematic) where the scaled command
-stays within 0.15 m and 0.20 m, like the HQP. The top-level joint-limit task keeps the joints out of their
-limit band, so the clamp rarely binds.
+per-joint clamp alone let the arm wander (1.3 m and 0.26 m worst error, kinematic, default regularization)
+where the scaled command stays within 0.15 m and 0.20 m, like the HQP. The top-level joint-limit task keeps
+the joints out of their limit band, so the clamp rarely binds.
 
 Inequality tasks enter through their ``reference`` (the rate back toward their valid region) and their
 activation (0 in the valid region), as in the paper; no QP is solved.
