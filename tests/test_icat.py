@@ -194,3 +194,38 @@ def test_level_report_measures_excess_and_active_rows() -> None:
     # row 0 (equality) misses by 0.5 with weight 4; row 1 sits on its upper bound; row 2 is inside
     assert report.residual == pytest.approx(4 * 0.25) and report.slack == pytest.approx(0.5)
     assert report.active == 1 and report.status is Status.OK and report.time_us == 7.0
+
+
+def test_small_joint_limit_activations_fade_out_of_the_safety_level() -> None:
+    # sofar §7 (limit set "sofar"): a = 0.000987 at q4 = QMAX4 − 0.098, a = 0.000484 at q6 = QMAX6 − 0.0986.
+    model = baxter.load("left", limits="sofar")
+    q = np.zeros(7)
+    q[3], q[5] = model.q_max[3] - 0.098, model.q_max[5] - 0.0986
+    state = make_state(model, q)
+    task = JointLimitTask()
+    rows = task.rows(state)
+    np.testing.assert_allclose(rows.activation[[3, 5]], [0.000987, 0.000484], rtol=2e-3)
+    # the safety level alone gives ρ₁ = X#·X#·ṙ with X# = diag(a² / (a + p(a))) (2020 constants)
+    solution = ICAT(Stack([[task]]), regularization=SOFAR_2020).solve(state)
+    a = rows.activation
+    gain = a**2 / (a + SOFAR_2020.amplitude * np.exp(-SOFAR_2020.beta * a**2))
+    np.testing.assert_allclose(solution.qdot, gain**2 * rows.reference, atol=1e-15)
+    assert np.all(np.abs(solution.qdot) < 1e-9)  # a band barely entered does not jerk the arm
+
+
+@pytest.mark.parametrize("side", ["world", "tool"])
+def test_orientation_error_turns_the_gripper_toward_the_target(side: str, arm) -> None:
+    # sofar §7: R_g = Rz(0.1)·R_e gives ρ = (0, 0, 0.1); R_g = R_e·Rz(0.1) gives ρ = R_e·(0, 0, 0.1).
+    model, q0, stack, task = arm
+    state = make_state(model, q0)
+    pose = model.frame_pose("left_gripper")
+    turn = pin.exp3(np.array([0.0, 0.0, 0.1]))
+    rotation = turn @ pose.rotation if side == "world" else pose.rotation @ turn
+    task.set_target(pin.SE3(rotation, pose.translation))
+    rho = task.error(model)[3:]
+    expected = [0, 0, 0.1] if side == "world" else pose.rotation @ [0, 0, 0.1]
+    np.testing.assert_allclose(rho, expected, atol=1e-12)
+    solution = ICAT(stack).solve(state)
+    twist = model.frame_jacobian("left_gripper") @ solution.qdot
+    np.testing.assert_allclose(twist[3:] / np.linalg.norm(twist[3:]), rho / 0.1, atol=1e-6)
+    assert np.linalg.norm(twist[:3]) < 1e-6
