@@ -108,6 +108,9 @@ def markdown(results: Sequence[CaseResult], reach_scenario: str = "random-reach"
         )
     if reach:
         parts.append(f"{reach_scenario}\n\n" + _table(reach, REACH_COLUMNS, lambda r: [r.solver], ["solver"]))
+    goals = Goals().check(results)
+    if goals:
+        parts.append("Goals:\n\n" + "\n".join(f"- {line}" for line in goals))
     notes = [f"- {r.scenario} × {r.solver}: {r.note}" for r in results if r.note]
     if notes:
         parts.append("Notes:\n\n" + "\n".join(notes))
@@ -144,6 +147,74 @@ def _best_values(results: Sequence[CaseResult], columns: Sequence[Column]) -> di
                 if current is None or value < current:
                     best[(r.scenario, column.key)] = value
     return best
+
+
+@dataclass(frozen=True)
+class Goals:
+    """The suite's goals for one solver (default the HQP) against the others and the peer (mink).
+
+    Attributes:
+        solver: the solver under test; peer: the one whose tick time it must beat.
+        reach: the reach scenario's name; success: the success rate it must reach there.
+        error_key: the tracking error compared across solvers.
+    """
+
+    solver: str = "hqp"
+    peer: str = "mink"
+    reach: str = "random-reach"
+    success: float = 0.995
+    error_key: str = "pos_err_rms_m"
+
+    def check(self, results: Sequence[CaseResult]) -> list[str]:
+        """One line per goal and scenario: ``PASS``/``MISS`` with the numbers behind it."""
+        ran = [r for r in results if not r.skipped]
+        lines = []
+        for scenario in dict.fromkeys(r.scenario for r in ran):
+            cases = {r.solver: r.metrics for r in ran if r.scenario == scenario}
+            if self.solver not in cases:
+                continue
+            check = self._reach_success if scenario == self.reach else self._lowest_error
+            lines.append(check(scenario, cases))
+            if self.peer in cases:
+                lines.append(self._faster(scenario, cases[self.solver], cases[self.peer]))
+        violations = sum(
+            int(r.metrics.get(key) or 0)
+            for r in ran
+            for key in ("pos_limit_violations", "vel_limit_violations", "raw_bound_violations")
+        )
+        lines.append(
+            f"{'PASS' if violations == 0 else 'MISS'} limits: {violations} violating ticks in all cases"
+        )
+        return lines
+
+    def _reach_success(self, scenario: str, cases: dict[str, dict[str, Value]]) -> str:
+        rate = cases[self.solver].get("success_rate")
+        verdict = "PASS" if isinstance(rate, float) and rate >= self.success else "MISS"
+        return f"{verdict} {scenario}: {self.solver} reaches {_percent(rate)} (goal ≥ {self.success:.1%})"
+
+    def _lowest_error(self, scenario: str, cases: dict[str, dict[str, Value]]) -> str:
+        mine = cases[self.solver].get(self.error_key)
+        others = {s: m.get(self.error_key) for s, m in cases.items() if s != self.solver}
+        others = {s: v for s, v in others.items() if isinstance(v, int | float)}
+        if not isinstance(mine, int | float) or not others:
+            return f"MISS {scenario}: no {self.error_key} to compare"
+        best = min(others, key=others.__getitem__)
+        verdict = "PASS" if mine <= others[best] else "MISS"
+        return (
+            f"{verdict} {scenario}: {self.solver} {self.error_key} {mine * 1e3:.3f} mm, "
+            f"best other {best} {others[best] * 1e3:.3f} mm"
+        )
+
+    def _faster(self, scenario: str, mine: dict[str, Value], peer: dict[str, Value]) -> str:
+        a, b = mine.get("tick_median_us"), peer.get("tick_median_us")
+        if not (isinstance(a, int | float) and isinstance(b, int | float)):
+            return f"MISS {scenario}: tick times missing"
+        verdict = "PASS" if a < b else "MISS"
+        return f"{verdict} {scenario}: tick median {self.solver} {a:.0f} µs vs {self.peer} {b:.0f} µs"
+
+
+def _percent(value: Value) -> str:
+    return f"{value:.1%}" if isinstance(value, float) else "–"
 
 
 def to_json(results: Sequence[CaseResult], meta: dict[str, Value]) -> str:

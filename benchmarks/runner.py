@@ -18,7 +18,7 @@ before the controller's saturation and clamp, left the stack's hard bounds, and 
 A ``random-reach`` case has the error keys over the goals' final errors (at convergence, or when given up),
 ``success_rate`` in [0, 1], ``converge_median_ms`` (controller time until converged, over the converged
 goals), ``converge_median_s`` (simulated time), ``final_pos_err_median_m``, ``final_ori_err_median_rad``,
-``goals``, and the violation, failure and tick-time keys.
+``goals``, and the violation, failure and tick-time keys. Every case also has ``job_wall_s``.
 """
 
 from __future__ import annotations
@@ -349,15 +349,20 @@ def _reach_metrics(outcomes: Sequence[ReachOutcome]) -> dict[str, Value]:
 
 
 def run_job(job: Job) -> CaseResult:
-    """Run one case in this process (the worker entry point); a scenario that cannot run is a noted skip."""
+    """Run one case in this process (the worker entry point); a scenario that cannot run is a noted skip.
+    The case's wall time (building included) is added as ``job_wall_s``."""
+    started = time.perf_counter()
     model = baxter.load()
     try:
         scenario = build(job.scenario, model, job.options)
     except ScenarioUnavailableError as exc:
         return CaseResult(job.scenario, job.solver, note=str(exc))
     if isinstance(scenario, ReachScenario):
-        return run_reach(scenario, Rig(job.solver, model.neutral(), kinematic=True))
-    return run_tracking(scenario, Rig(job.solver, scenario.q0, job.kinematic))
+        result = run_reach(scenario, Rig(job.solver, model.neutral(), kinematic=True))
+    else:
+        result = run_tracking(scenario, Rig(job.solver, scenario.q0, job.kinematic))
+    result.metrics["job_wall_s"] = round(time.perf_counter() - started, 2)
+    return result
 
 
 def run_all(

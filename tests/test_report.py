@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from benchmarks.report import CaseResult, markdown, to_json, write
+from benchmarks.report import CaseResult, Goals, markdown, to_json, write
 
 
 def _case(scenario: str, solver: str, pos_max: float, **extra) -> CaseResult:
@@ -71,3 +71,30 @@ def test_write_creates_the_files(tmp_path) -> None:
     assert (tmp_path / "out" / "report.md").read_text() == text
     assert json.loads((tmp_path / "out" / "results.json").read_text())["meta"] == {"quick": True}
     assert json.loads((tmp_path / "nested" / "r.json").read_text())["results"][0]["solver"] == "hqp"
+
+
+def test_goals_compare_the_hqp_with_the_others_and_mink() -> None:
+    results = [
+        CaseResult(
+            "figure8", "hqp", {"pos_err_rms_m": 0.001, "tick_median_us": 40.0, "pos_limit_violations": 0}
+        ),
+        CaseResult(
+            "figure8", "mink", {"pos_err_rms_m": 0.002, "tick_median_us": 90.0, "vel_limit_violations": 0}
+        ),
+        CaseResult(
+            "retract", "hqp", {"pos_err_rms_m": 0.004, "tick_median_us": 95.0, "raw_bound_violations": 2}
+        ),
+        CaseResult("retract", "mink", {"pos_err_rms_m": 0.002, "tick_median_us": 90.0}),
+        CaseResult("random-reach", "hqp", {"success_rate": 0.9, "tick_median_us": 40.0}),
+        CaseResult("phone", "hqp", note="skipped"),
+    ]
+    lines = Goals().check(results)
+    assert lines == [
+        "PASS figure8: hqp pos_err_rms_m 1.000 mm, best other mink 2.000 mm",
+        "PASS figure8: tick median hqp 40 µs vs mink 90 µs",
+        "MISS retract: hqp pos_err_rms_m 4.000 mm, best other mink 2.000 mm",
+        "MISS retract: tick median hqp 95 µs vs mink 90 µs",
+        "MISS random-reach: hqp reaches 90.0% (goal ≥ 99.5%)",
+        "MISS limits: 2 violating ticks in all cases",
+    ]
+    assert "- MISS retract: tick median" in markdown(results)

@@ -11,7 +11,7 @@ from taskctl import solvers
 from taskctl.metrics import LIMIT_TOL
 
 QUICK = ScenarioOptions(quick=True, reach_count=6, seed=1)
-TIMING_KEYS = {"tick_median_us", "tick_p99_us", "converge_median_ms"}
+TIMING_KEYS = {"tick_median_us", "tick_p99_us", "converge_median_ms", "job_wall_s"}
 
 
 def _errors_only(metrics: dict) -> dict:
