@@ -91,10 +91,9 @@ class Controller:
             ValueError: for a non-finite or wrongly shaped ``q``, a non-finite ``t``, or ``t`` earlier than
                 the previous step's.
         """
-        q = self.model.check_q(q)
+        q = self.model.update(q)  # (validates q)
         dt = self._period(t)
         first = self._t_prev is None
-        self.model.update(q)
         solution = self.solver.solve(State(self.model, q, self._qdot_prev, dt, t))
         self._t_prev = float(t)
         self.steps += 1

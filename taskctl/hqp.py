@@ -16,11 +16,13 @@ So a lower level never worsens a higher level's optimum (up to the solver tolera
 closed form (Cholesky solve of its normal equations) when that optimum satisfies its inequality rows, the
 fixed inequalities and the box; otherwise by the level's QP backend, whose workspace is kept across ticks.
 Levels with zero damping get a 1e-12 floor so that the normal equations stay positive definite.
+
+Per tick, the tasks' rows are copied into buffers laid out at the first solve (:mod:`taskctl.hqp_rows`), so
+the rows a task returns need only be valid until its next ``rows`` call.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -29,123 +31,12 @@ import numpy as np
 from scipy.linalg import lapack
 
 from taskctl.backends import Backend, make_backend
-from taskctl.solution import LevelReport, Solution, Solver, Status
-from taskctl.stack import Level, Stack
-from taskctl.task import Rows, State
+from taskctl.hqp_rows import LevelRows, RowLayout, all_true
+from taskctl.solution import Solution, Solver, Status
+from taskctl.stack import Stack
+from taskctl.task import State
 
 _MIN_DAMPING = 1e-12
-
-
-@dataclass
-class LevelRows:
-    """One level's rows, validated and split by kind, each row with its task's weight.
-
-    Attributes:
-        E, b, e_weight: equality rows ``E·qdot = b``.
-        C, lower, upper, c_weight: inequality rows ``lower ≤ C·qdot ≤ upper`` (±inf for a free side).
-        joint_c: the inequality rows are one joint-space task (``C = I``), so they can be folded into the box.
-    """
-
-    E: np.ndarray
-    b: np.ndarray
-    e_weight: np.ndarray
-    C: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
-    c_weight: np.ndarray
-    joint_c: bool
-
-    @classmethod
-    def gather(cls, level: Level, state: State, n: int) -> LevelRows:
-        """Collect every task's rows; ``ValueError`` naming the task(s) on wrong shapes or non-finite rows."""
-        eq: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-        ineq: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
-        for task, weight in level.tasks:
-            rows = task.rows(state)
-            _check(task.name, rows, n)
-            if rows.lower is rows.upper:
-                eq.append((rows.A, rows.lower, _weights(weight, rows.m)))
-                continue
-            is_eq = rows.lower == rows.upper
-            if is_eq.any():
-                keep = ~is_eq
-                eq.append((rows.A[is_eq], rows.lower[is_eq], _weights(weight, int(is_eq.sum()))))
-                ineq.append(
-                    (rows.A[keep], rows.lower[keep], rows.upper[keep], _weights(weight, int(keep.sum())))
-                )
-            else:
-                ineq.append((rows.A, rows.lower, rows.upper, _weights(weight, rows.m)))
-        E, b, e_weight = _concat(eq, n, 2)
-        C, lower, upper, c_weight = _concat(ineq, n, 3)
-        joint_c = len(ineq) == 1 and C.shape == (n, n) and bool((_identity(n) == C).all())
-        levels = cls(E, b, e_weight, C, lower, upper, c_weight, joint_c)
-        if not levels.finite():
-            raise ValueError(f"non-finite rows in level {[t.name for t, _ in level.tasks]}")
-        return levels
-
-    def finite(self) -> bool:
-        """True when every matrix entry and equality value is finite and every inequality has lower ≤ upper
-        (NaN fails), with no +inf lower or −inf upper."""
-        # A sum is non-finite when any term is NaN or ±inf (or the sum overflows: junk rows anyway).
-        ok = math.isfinite(self.E.sum() + self.b.sum())
-        if ok and self.C.shape[0]:
-            ok = math.isfinite(self.C.sum()) and self.lower.max() < np.inf and self.upper.min() > -np.inf
-            ok = ok and bool((self.lower <= self.upper).all())
-        return ok
-
-    def report(self, x: np.ndarray, tol: float, time_us: float) -> LevelReport:
-        """Residual, largest slack and active inequality rows at ``x``."""
-        residual, slack, active = 0.0, 0.0, 0
-        if self.E.shape[0]:
-            eq = self.E @ x - self.b
-            residual = float(self.e_weight @ (eq * eq))
-            slack = float(np.abs(eq).max())
-        if self.C.shape[0]:
-            Cx = x if self.joint_c else self.C @ x
-            outside = np.maximum(self.lower - Cx, Cx - self.upper)  # ≤ 0 where the row holds
-            ineq = np.maximum(outside, 0.0)
-            residual += float(self.c_weight @ (ineq * ineq))
-            slack = max(slack, float(ineq.max()))
-            active = int((outside >= -tol).sum())
-        return LevelReport(residual, slack, active, Status.OK, time_us)
-
-
-def _check(name: str, rows: Rows, n: int) -> None:
-    m = rows.lower.shape[0] if rows.lower.ndim == 1 else -1
-    if rows.A.shape != (m, n) or rows.upper.shape != (m,):
-        shapes = f"A{rows.A.shape}, lower{rows.lower.shape}, upper{rows.upper.shape}"
-        raise ValueError(f"task {name}: rows of shapes {shapes} for {n} joints")
-
-
-@lru_cache(maxsize=8)
-def _identity(n: int) -> np.ndarray:
-    return np.eye(n)
-
-
-@lru_cache(maxsize=8)
-def _empty_rows(n: int) -> np.ndarray:
-    return np.zeros((0, n))
-
-
-_EMPTY = np.zeros(0)
-_EMPTY.flags.writeable = False
-
-
-@lru_cache(maxsize=256)
-def _weights(weight: float, m: int) -> np.ndarray:
-    """A read-only vector of m copies of a task weight."""
-    values = np.full(m, weight)
-    values.flags.writeable = False
-    return values
-
-
-def _concat(parts: list[tuple[np.ndarray, ...]], n: int, vectors: int) -> tuple[np.ndarray, ...]:
-    """Concatenate ``(A, v1, …)`` row blocks; empty ``(0×n, …)`` arrays when there are none."""
-    if not parts:
-        return (_empty_rows(n), *(_EMPTY,) * vectors)
-    if len(parts) == 1:
-        return parts[0]
-    return tuple(np.concatenate(items) for items in zip(*parts, strict=True))
 
 
 class HQP(Solver):
@@ -182,6 +73,7 @@ class HQP(Solver):
         self._backends: list[list[Backend]] = [
             [make_backend(name) for name in (backend, fallback) if name] for _ in stack.levels
         ]
+        self._layout: RowLayout | None = None
 
     def reset(self) -> None:
         """Drop every level's backend workspace (warm start)."""
@@ -196,15 +88,15 @@ class HQP(Solver):
         n = state.model.nq
         try:
             box_lo, box_hi = self.stack.bounds(state)
-            if box_lo.shape != (n,) or not (box_lo <= box_hi).all():  # (NaN fails the comparison)
+            if box_lo.shape != (n,) or not all_true(box_lo <= box_hi):  # (NaN fails the comparison)
                 raise ValueError("the hard limits gave NaN or wrongly shaped bounds")
-            levels = [LevelRows.gather(level, state, n) for level in self.stack.levels]
+            layout = self._gather(state, n)
         except ValueError as exc:
             return Solution.failed(n, self.name, str(exc), _elapsed_us(start))
         cascade = _Cascade(box_lo, box_hi, self.tolerance, self.rank_tolerance)
         times, notes = [], []
-        last = len(levels) - 1
-        for k, rows in enumerate(levels):
+        last = len(layout.levels) - 1
+        for k, rows in enumerate(layout.levels):
             tick = time.perf_counter()
             damping = max(self.stack.levels[k].damping, _MIN_DAMPING)
             backends = self._backends[k]
@@ -219,12 +111,43 @@ class HQP(Solver):
             times.append(_elapsed_us(tick))
         x = cascade.x
         qdot = np.minimum(np.maximum(x, box_lo), box_hi)  # within the backends' tolerance already
-        if not np.isfinite(qdot).all() or np.abs(qdot - x).max() > 1e-6:
+        if not np.abs(qdot - x).max() <= 1e-6:  # (also when x has NaN or ±inf entries)
             message = "no finite solution within the hard limits"
             return Solution.failed(n, self.name, message, _elapsed_us(start))
-        tol = max(self.tolerance, 1e-7)
-        reports = [rows.report(qdot, tol, t) for rows, t in zip(levels, times, strict=True)]
+        reports = layout.reports(qdot, max(self.tolerance, 1e-7), times)
         return Solution(qdot, Status.OK, self.name, reports, _elapsed_us(start), "; ".join(notes))
+
+    def _gather(self, state: State, n: int) -> RowLayout:
+        """Every task's rows of this tick in the layout's buffers (a new layout when the stack or the rows'
+        shapes or kinds changed); ``ValueError`` naming the task or level on wrong shapes or invalid rows."""
+        levels = self.stack.levels
+        rows = [[task.rows(state) for task, _ in level.tasks] for level in levels]
+        layout = self._layout
+        if layout is not None and layout.n == n and layout.fill(levels, rows) and layout.valid():
+            return layout
+        layout = self._layout = RowLayout(levels, rows, n)
+        layout.fill(levels, rows)  # (a layout always takes the rows it was derived from)
+        if not layout.valid():
+            names = [task.name for task, _ in levels[layout.invalid_level()].tasks]
+            raise ValueError(f"non-finite rows in level {names}")
+        return layout
+
+
+@dataclass
+class _NormalEquations:
+    """A level's least-squares problem in the null-space coordinates ``dz``: ``H·dz = grad``.
+
+    Attributes:
+        H: the matrix, or a float ``h`` for ``h·I``.
+        grad: the right-hand side.
+        dz: its solution (None when the Cholesky factorisation failed).
+        Ez: the level's equality rows in the null space (for fixing them), or None for a joint-space level.
+    """
+
+    H: np.ndarray | float
+    grad: np.ndarray
+    dz: np.ndarray | None
+    Ez: np.ndarray | None
 
 
 class _Cascade:
@@ -235,58 +158,79 @@ class _Cascade:
         n = box_lo.shape[0]
         self.x = np.zeros(n)
         self.Z: np.ndarray | None = None
-        self.lo, self.hi = box_lo, box_hi
-        self.lo_tol, self.hi_tol = box_lo - tol, box_hi + tol
-        self.G = _empty_rows(n)
-        self.G_lo = self.G_hi = _EMPTY
         self.tol, self.rank_tol = tol, rank_tol
+        self._set_box(box_lo, box_hi)
+        self.G: np.ndarray | None = None
+        self.G_lo = self.G_hi = np.zeros(0)
+
+    def _set_box(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        self.lo, self.hi = lo, hi
+        self.lo_tol, self.hi_tol = lo - self.tol, hi + self.tol
 
     def solve_level(
         self, rows: LevelRows, damping: float, backends: list[Backend], closed_form: bool, fix: bool
     ) -> int | None:
         """Solve one level, move ``x`` to its optimum, and fix what it determined (if ``fix``). Returns the
         index of the backend that solved it (0 also for the closed form), None when every backend failed."""
-        Z, x = self.Z, self.x
-        r = x.shape[0] if Z is None else Z.shape[1]
-        used = 0
+        Z = self.Z
+        r = self.x.shape[0] if Z is None else Z.shape[1]
         if r == 0:
-            return used
-        Ez = rows.E if Z is None else rows.E @ Z
-        if Ez.shape[0]:  # normal equations (Zᵀ Eᵀ W E Z + λ I) dz = Zᵀ Eᵀ W (b − E x) − λ Zᵀ x
-            H = Ez.T @ (rows.e_weight[:, None] * Ez)
-            H.flat[:: r + 1] += damping
-            grad = Ez.T @ (rows.e_weight * (rows.b - rows.E @ x)) - damping * (x if Z is None else Z.T @ x)
-            _, dz, info = lapack.dposv(H, grad)
-        else:  # damping only: the step removes x's free component
-            dz, info = -(x if Z is None else Z.T @ x), 0
-            H = grad = None
-        candidate = x + (dz if Z is None else Z @ dz)
-        if info != 0 or not closed_form or not self._feasible(candidate, rows):
-            if H is None:
-                H, grad = damping * np.eye(r), damping * dz
+            return 0
+        normal = self._normal_equations(rows, damping)
+        used, dz = 0, normal.dz
+        candidate = None if dz is None else self._moved(dz)
+        if candidate is None or not closed_form or not self._feasible(candidate, rows):
+            H = normal.H if isinstance(normal.H, np.ndarray) else normal.H * np.eye(r)
             for used, backend in enumerate(backends):  # noqa: B007 - the index is returned
-                dz = self._solve_qp(rows, H, grad, backend)
+                dz = self._solve_qp(rows, H, normal.grad, backend)
                 if dz is not None:
                     break
             else:
                 return None
-            candidate = x + (dz if Z is None else Z @ dz)
+            candidate = self._moved(dz)
         self.x = candidate
         if fix:
-            self._fix(rows, Ez)
+            self._fix(rows, normal.Ez)
         return used
 
+    def _moved(self, dz: np.ndarray) -> np.ndarray:
+        """``x + Z·dz``."""
+        return self.x + (dz if self.Z is None else self.Z.dot(dz))
+
+    def _normal_equations(self, rows: LevelRows, damping: float) -> _NormalEquations:
+        """The level's optimum without its inequality rows:
+        ``(Zᵀ Eᵀ W E Z + λ I) dz = Zᵀ Eᵀ W (b − E x) − λ Zᵀ x``.
+
+        A joint-space level (``E`` stacks identities) has ``H = (w_total + λ)·I``; a level without equality
+        rows ``H = λ·I`` (the step removes x's free component)."""
+        Z, x = self.Z, self.x
+        if not rows.E.shape[0]:
+            free = x if Z is None else Z.T.dot(x)
+            return _NormalEquations(damping, -damping * free, -free, None)
+        if rows.joint_e:
+            h = rows.w_total + damping
+            grad = rows.S.dot(rows.b) - h * x
+            if Z is not None:
+                grad = Z.T.dot(grad)
+            return _NormalEquations(h, grad, grad / h, None)
+        Ez = rows.E if Z is None else rows.E.dot(Z)
+        WEz = Ez if rows.unit_weights else rows.e_weight[:, None] * Ez
+        H = Ez.T.dot(WEz)
+        H += _scaled_identity(H.shape[0], damping)
+        grad = WEz.T.dot(rows.b - rows.E.dot(x)) - damping * (x if Z is None else Z.T.dot(x))
+        _, dz, info = lapack.dposv(H, grad)
+        return _NormalEquations(H, grad, dz if info == 0 else None, Ez)
+
     def _feasible(self, x: np.ndarray, rows: LevelRows) -> bool:
+        """True when ``x`` satisfies the box, the fixed rows and the level's inequality rows (within tol)."""
         tol = self.tol
-        if (x < self.lo_tol).any() or (x > self.hi_tol).any():
+        if _outside(x, self.lo_tol, self.hi_tol):
             return False
-        if self.G.shape[0]:
-            Gx = self.G @ x
-            if (Gx < self.G_lo - tol).any() or (Gx > self.G_hi + tol).any():
-                return False
+        if self.G is not None and _outside(self.G.dot(x), self.G_lo - tol, self.G_hi + tol):
+            return False
         if rows.C.shape[0]:
-            Cx = x if rows.joint_c else rows.C @ x
-            return not ((Cx < rows.lower - tol).any() or (Cx > rows.upper + tol).any())
+            Cx = x if rows.joint_c else rows.C.dot(x)
+            return not _outside(Cx, rows.lower - tol, rows.upper + tol)
         return True
 
     def _solve_qp(
@@ -294,31 +238,33 @@ class _Cascade:
     ) -> np.ndarray | None:
         """The level as a QP over ``(dz, slack)`` (its inequality rows with slack, the fixed rows and the box,
         all with ``tol`` of room); returns dz."""
-        Z, x = self.Z, self.x
-        r, p = H.shape[0], rows.C.shape[0]
-        Cz = rows.C if Z is None else rows.C @ Z
+        Z, x, tol = self.Z, self.x, self.tol
+        r, p, g = H.shape[0], rows.C.shape[0], 0 if self.G is None else self.G.shape[0]
+        box_rows = 0 if Z is None else Z.shape[0]
         H_qp = np.zeros((r + p, r + p))
         H_qp[:r, :r] = H
-        H_qp.flat[r * (r + p + 1) :: r + p + 1] = rows.c_weight
-        g_qp = np.concatenate([-grad, np.zeros(p)])
-        blocks = [np.hstack([Cz, np.eye(p)])]
-        lower, upper = [rows.lower - rows.C @ x], [rows.upper - rows.C @ x]
-        if self.G.shape[0]:
-            Gx = self.G @ x
-            blocks.append(np.hstack([self.G if Z is None else self.G @ Z, np.zeros((self.G.shape[0], p))]))
-            lower.append(np.minimum(self.G_lo - Gx, 0.0) - self.tol)
-            upper.append(np.maximum(self.G_hi - Gx, 0.0) + self.tol)
-        free = np.full(p, np.inf)
-        # dz = 0 is always feasible: the bounds are widened to contain x (within the backends' tolerance).
-        box_lo, box_hi = np.minimum(self.lo - x, 0.0) - self.tol, np.maximum(self.hi - x, 0.0) + self.tol
+        np.fill_diagonal(H_qp[r:, r:], rows.c_weight)
+        g_qp = np.zeros(r + p)
+        g_qp[:r] = -grad
+        A = np.zeros((p + g + box_rows, r + p))
+        lower, upper = np.empty(A.shape[0]), np.empty(A.shape[0])
+        Cx = rows.C.dot(x)
+        A[:p, :r] = rows.C if Z is None else rows.C.dot(Z)
+        np.fill_diagonal(A[:p, r:], 1.0)  # each inequality row's slack
+        lower[:p], upper[:p] = rows.lower - Cx, rows.upper - Cx
+        # dz = 0 is always feasible: the fixed rows' and the box's bounds are widened to contain x.
+        if g:
+            Gx = self.G.dot(x)
+            A[p : p + g, :r] = self.G if Z is None else self.G.dot(Z)
+            lower[p : p + g] = np.minimum(self.G_lo - Gx, 0.0) - tol
+            upper[p : p + g] = np.maximum(self.G_hi - Gx, 0.0) + tol
+        box_lo, box_hi = np.minimum(self.lo - x, 0.0) - tol, np.maximum(self.hi - x, 0.0) + tol
+        var_lo, var_hi = np.full(r + p, -np.inf), np.full(r + p, np.inf)
         if Z is None:
-            var_lo, var_hi = np.concatenate([box_lo, -free]), np.concatenate([box_hi, free])
+            var_lo[:r], var_hi[:r] = box_lo, box_hi
         else:
-            blocks.append(np.hstack([Z, np.zeros((Z.shape[0], p))]))
-            lower.append(box_lo)
-            upper.append(box_hi)
-            var_lo, var_hi = np.full(r + p, -np.inf), np.full(r + p, np.inf)
-        A, lower, upper = np.vstack(blocks), np.concatenate(lower), np.concatenate(upper)
+            A[p + g :, :r] = Z
+            lower[p + g :], upper[p + g :] = box_lo, box_hi
         # Rows that vanish in the null space are fixed by higher levels (and hold at x): drop them.
         keep = np.abs(A).max(axis=1) > 1e-12
         if not keep.all():
@@ -328,26 +274,54 @@ class _Cascade:
             return None
         return y[:r]
 
-    def _fix(self, rows: LevelRows, Ez: np.ndarray) -> None:
+    def _fix(self, rows: LevelRows, Ez: np.ndarray | None) -> None:
         """Keep the level's inequality rows, relaxed to contain what they reached (no row may get worse), and
         its equality rows' values (restrict ``Z`` to their null space)."""
+        x = self.x
         if rows.C.shape[0]:
-            Cx = self.x if rows.joint_c else rows.C @ self.x
+            Cx = x if rows.joint_c else rows.C.dot(x)
             lower, upper = np.minimum(rows.lower, Cx), np.maximum(rows.upper, Cx)
             if rows.joint_c:
-                self.lo, self.hi = np.maximum(self.lo, lower), np.minimum(self.hi, upper)
-                self.lo_tol, self.hi_tol = self.lo - self.tol, self.hi + self.tol
+                self._set_box(np.maximum(self.lo, lower), np.minimum(self.hi, upper))
             else:
-                self.G = np.vstack([self.G, rows.C])
+                self.G = rows.C.copy() if self.G is None else np.vstack([self.G, rows.C])
                 self.G_lo = np.concatenate([self.G_lo, lower])
                 self.G_hi = np.concatenate([self.G_hi, upper])
-        if Ez.shape[0]:
-            _, s, Vt, info = lapack.dgesvd(Ez, full_matrices=1)
-            if info != 0:
-                _, s, Vt = np.linalg.svd(Ez)
-            rank = int((s > self.rank_tol * max(s[0], 1.0)).sum())
-            null = Vt[rank:].T
-            self.Z = null if self.Z is None else self.Z @ null
+        if rows.joint_e:  # identity rows fix every joint velocity
+            self.Z = np.zeros((x.shape[0], 0))
+        elif Ez is not None:
+            null = _null_space(Ez, self.rank_tol)
+            self.Z = null if self.Z is None else self.Z.dot(null)
+
+
+def _null_space(M: np.ndarray, rank_tol: float) -> np.ndarray:
+    """Orthonormal basis (columns) of the null space of ``M``: singular values below ``rank_tol`` times the
+    largest (or 1) count as zero."""
+    _, s, Vt, info = lapack.dgesvd(M, full_matrices=1, lwork=_svd_work(*M.shape))
+    if info != 0:
+        _, s, Vt = np.linalg.svd(M)
+    rank = np.count_nonzero(s > rank_tol * max(s[0], 1.0))
+    return Vt[rank:].T
+
+
+@lru_cache(maxsize=64)
+def _scaled_identity(n: int, scale: float) -> np.ndarray:
+    """The read-only matrix ``scale·I`` (n×n)."""
+    matrix = scale * np.eye(n)
+    matrix.flags.writeable = False
+    return matrix
+
+
+@lru_cache(maxsize=64)
+def _svd_work(m: int, n: int) -> int:
+    """LAPACK's optimal workspace size of ``dgesvd`` for an m×n matrix."""
+    work, info = lapack.dgesvd_lwork(m, n)
+    return max(int(work), 1) if info == 0 else max(3 * min(m, n) + max(m, n), 5 * min(m, n), 1)
+
+
+def _outside(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
+    """True when some value lies below ``lower`` or above ``upper``."""
+    return np.count_nonzero((values < lower) | (values > upper)) > 0
 
 
 def _elapsed_us(start: float) -> float:

@@ -22,8 +22,8 @@ class RobotModel:
 
     Args:
         model: Pinocchio model whose configuration vector is exactly ``joint_names`` (nq == nv == n).
-        q_min, q_max: joint position limits [rad], in joint order.
-        v_max: joint speed limits [rad/s] (positive), in joint order.
+        q_min, q_max: joint position limits [rad], in joint order (kept as read-only copies).
+        v_max: joint speed limits [rad/s] (positive), in joint order (a read-only copy).
         end_effectors: names of the end-effector frames of this model.
         name: a label for reports.
     """
@@ -58,6 +58,7 @@ class RobotModel:
         for frame in self.end_effectors:
             self.frame_id(frame)
         self._q = np.full(n, np.nan)
+        self._q_bytes: bytes | None = None  # the bytes of the last validated q (the update cache's key)
         self._data_dot = model.createData()
 
     @property
@@ -89,25 +90,33 @@ class RobotModel:
         q = np.asarray(q, dtype=float)
         if q.shape != (self.nq,):
             raise ValueError(f"q must have shape ({self.nq},) for joints {self.joint_names}, got {q.shape}")
-        if not np.all(np.isfinite(q)):
+        if not np.isfinite(q).all():
             raise ValueError(f"q must be finite, got {q}")
         return q
 
-    def update(self, q: np.ndarray) -> None:
-        """Compute forward kinematics and joint Jacobians at ``q`` [rad]; a no-op when q is unchanged."""
-        if np.array_equal(q, self._q):
-            return
+    def update(self, q: np.ndarray) -> np.ndarray:
+        """Compute forward kinematics and joint Jacobians at ``q`` [rad]; a no-op when q is unchanged.
+
+        Returns:
+            q as a validated float array (see :meth:`check_q`).
+        """
+        q = np.asarray(q, dtype=float)
+        key = q.tobytes()
+        if key == self._q_bytes and q.shape == self._q.shape:  # (equal bytes: equal values)
+            return q
         q = self.check_q(q)
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
         self._q[:] = q
+        self._q_bytes = key
+        return q
 
     def frame_pose(self, name: str) -> pin.SE3:
         """Pose of frame ``name`` in the base frame at the last ``update`` (a copy)."""
         return pin.SE3(self.data.oMf[self.frame_id(name)])
 
     def frame_jacobian(self, name: str) -> np.ndarray:
-        """6×n Jacobian of frame ``name``, ``[linear; angular]``, LOCAL_WORLD_ALIGNED, at the last ``update``."""
+        """6×n Jacobian of frame ``name``, ``[linear; angular]``, LOCAL_WORLD_ALIGNED, at the last update."""
         return pin.getFrameJacobian(self.model, self.data, self.frame_id(name), _LWA)
 
     def frame_jacobian_dot_qdot(self, name: str, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
@@ -127,11 +136,14 @@ class RobotModel:
         return np.concatenate([acc.linear, acc.angular])
 
     def __repr__(self) -> str:
-        return f"RobotModel({self.name!r}, joints={list(self.joint_names)}, end_effectors={list(self.end_effectors)})"
+        joints, frames = list(self.joint_names), list(self.end_effectors)
+        return f"RobotModel({self.name!r}, joints={joints}, end_effectors={frames})"
 
 
 def _vector(values: Sequence[float], n: int, label: str) -> np.ndarray:
-    arr = np.asarray(values, dtype=float)
+    """A read-only float copy of ``values``; ``ValueError`` unless it is a finite vector of length n."""
+    arr = np.array(values, dtype=float)
     if arr.shape != (n,) or not np.all(np.isfinite(arr)):
         raise ValueError(f"{label} must be a finite vector of length {n}, got {arr!r}")
+    arr.flags.writeable = False
     return arr

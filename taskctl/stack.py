@@ -81,12 +81,15 @@ class Stack:
 
     def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """Intersection of all hard limits' bounds on qdot [rad/s] (±inf where nothing bounds a joint)."""
-        n = state.model.nq
-        lower, upper = np.full(n, -np.inf), np.full(n, np.inf)
-        for limit in self.limits:
+        if not self.limits:
+            n = state.model.nq
+            return np.full(n, -np.inf), np.full(n, np.inf)
+        lower, upper = self.limits[0].bounds(state)
+        for limit in self.limits[1:]:
             lo, hi = limit.bounds(state)
-            np.maximum(lower, lo, out=lower)
-            np.minimum(upper, hi, out=upper)
+            lower, upper = np.maximum(lower, lo), np.minimum(upper, hi)
+        if len(self.limits) == 1:
+            lower = np.array(lower, dtype=float)  # (the caller's own array, as with several limits)
         return lower, np.maximum(upper, lower)
 
     def reset(self) -> None:

@@ -10,21 +10,22 @@ import numpy as np
 @lru_cache(maxsize=32)
 def identity(n: int) -> np.ndarray:
     """The read-only n×n identity."""
-    return _frozen(np.eye(n))
+    return frozen(np.eye(n))
 
 
 @lru_cache(maxsize=32)
 def ones(n: int) -> np.ndarray:
     """A read-only vector of n ones (the activation of fully active rows)."""
-    return _frozen(np.ones(n))
+    return frozen(np.ones(n))
 
 
 @lru_cache(maxsize=32)
 def zeros(n: int) -> np.ndarray:
     """A read-only vector of n zeros."""
-    return _frozen(np.zeros(n))
+    return frozen(np.zeros(n))
 
 
-def _frozen(array: np.ndarray) -> np.ndarray:
+def frozen(array: np.ndarray) -> np.ndarray:
+    """``array``, made read-only."""
     array.flags.writeable = False
     return array

@@ -7,12 +7,13 @@ they push it back in, at most at ``v_max``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from taskctl.model import RobotModel
 from taskctl.task import Limit, Rows, State, Task
-from tasks._arrays import identity, zeros
+from tasks._arrays import frozen, identity, zeros
 
 
 def approach_bounds(
@@ -23,10 +24,49 @@ def approach_bounds(
     ``gain·(q_lo − q)/dt ≤ qdot ≤ gain·(q_hi − q)/dt``, both sides clipped to ``[−v_max, v_max]``: inside the
     interval they allow motion toward its edges, outside it they push back toward it [rad/s].
     """
-    rate = gain / dt
-    lower = np.minimum(np.maximum(rate * (q_lo - q), -v_max), v_max)
-    upper = np.maximum(np.minimum(rate * (q_hi - q), v_max), -v_max)
+    speed = np.stack([v_max, v_max])
+    lower, upper = _approach(q, np.stack([q_lo, q_hi]), gain / dt, speed)
     return lower, upper
+
+
+def _approach(q: np.ndarray, interval: np.ndarray, rate: float, speed: np.ndarray) -> np.ndarray:
+    """:func:`approach_bounds` of a stacked interval ``[q_lo; q_hi]`` and speed limits ``[v_max; v_max]``
+    (both 2×n): rows ``[lower; upper]`` [rad/s]."""
+    bounds = np.subtract(interval, q)
+    bounds *= rate
+    np.maximum(bounds, -speed, out=bounds)
+    return np.minimum(bounds, speed, out=bounds)
+
+
+class _Interval:
+    """A model's joint interval narrowed by ``margin``, stacked ``[q_min + margin; q_max − margin]`` (2×n)
+    [rad], with its speed limits stacked alike [rad/s]; derived once per model and margin (the model's limit
+    arrays are read-only).
+
+    Raises:
+        ValueError: when the margin leaves no interval for some joint.
+    """
+
+    def __init__(self, model: RobotModel, margin: float) -> None:
+        self.source = (model.q_min, model.q_max, model.v_max)
+        self.margin = margin
+        self.bounds = np.stack([model.q_min + margin, model.q_max - margin])
+        if np.any(self.bounds[0] >= self.bounds[1]):
+            raise ValueError(f"margin {margin} rad leaves no safe interval for a joint of {model.name}")
+        self.speed = np.stack([model.v_max, model.v_max])
+
+    @classmethod
+    def of(cls, model: RobotModel, margin: float, cached: _Interval | None) -> _Interval:
+        """``cached`` when it belongs to this model and margin, else a new interval."""
+        if cached is not None and cached.margin == margin:
+            q_min, q_max, v_max = cached.source
+            if model.q_min is q_min and model.q_max is q_max and model.v_max is v_max:
+                return cached
+        return cls(model, margin)
+
+    def approach(self, q: np.ndarray, gain: float, dt: float) -> np.ndarray:
+        """:func:`approach_bounds` of this interval at ``q``: rows ``[lower; upper]`` (2×n) [rad/s]."""
+        return _approach(q, self.bounds, gain / dt, self.speed)
 
 
 def _check_gain(gain: float) -> float:
@@ -44,6 +84,7 @@ class JointPositionLimits(Limit):
     """
 
     gain: float = 0.5
+    _interval: _Interval | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -51,8 +92,9 @@ class JointPositionLimits(Limit):
 
     def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """Bounds on qdot [rad/s], within ``±v_max``."""
-        model = state.model
-        return approach_bounds(state.q, model.q_min, model.q_max, self.gain, state.dt, model.v_max)
+        self._interval = _Interval.of(state.model, 0.0, self._interval)
+        bounds = self._interval.approach(state.q, self.gain, state.dt)
+        return bounds[0], bounds[1]
 
 
 @dataclass(eq=False)
@@ -64,15 +106,20 @@ class JointVelocityLimits(Limit):
     """
 
     scale: float = 1.0
+    _source: tuple[np.ndarray, float] | None = field(default=None, init=False, repr=False)
+    _bounds: tuple[np.ndarray, np.ndarray] | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self.scale = _check_gain(self.scale)
 
     def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
-        """``(−scale·v_max, scale·v_max)`` [rad/s]."""
-        upper = self.scale * state.model.v_max
-        return -upper, upper
+        """``(−scale·v_max, scale·v_max)`` [rad/s], read-only (kept while the model and scale stay)."""
+        v_max, scale = state.model.v_max, self.scale
+        if self._source is None or self._source[0] is not v_max or self._source[1] != scale:
+            upper = scale * v_max
+            self._source, self._bounds = (v_max, scale), (frozen(-upper), frozen(upper))
+        return self._bounds
 
 
 @dataclass(eq=False)
@@ -91,6 +138,7 @@ class JointLimitTask(Task):
 
     margin: float = 0.1
     gain: float = 0.5
+    _interval: _Interval | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -101,14 +149,14 @@ class JointLimitTask(Task):
     def rows(self, state: State) -> Rows:
         """Inequality rows on qdot [rad/s] with their activations."""
         model, q = state.model, state.q
-        q_lo, q_hi = model.q_min + self.margin, model.q_max - self.margin
-        if np.any(q_lo >= q_hi):
-            raise ValueError(f"margin {self.margin} rad leaves no safe interval for a joint of {model.name}")
-        lower, upper = approach_bounds(q, q_lo, q_hi, self.gain, state.dt, model.v_max)
+        self._interval = interval = _Interval.of(model, self.margin, self._interval)
+        bounds = interval.approach(q, self.gain, state.dt)
+        lower, upper = bounds[0], bounds[1]
         eye = identity(model.nq)
-        if lower.max() <= 0.0 <= upper.min():  # every joint in its safe interval: no row is active
-            inactive = zeros(model.nq)
+        if not (np.count_nonzero(lower > 0.0) or np.count_nonzero(upper < 0.0)):
+            inactive = zeros(model.nq)  # every joint in its safe interval: no row is active
             return Rows(eye, lower, upper, inactive, inactive, jacobian=eye)
+        q_lo, q_hi = interval.bounds
         # In a band the bound that pushes back (upper < 0 or lower > 0) is the reference rate.
         reference = np.minimum(upper, 0.0) + np.maximum(lower, 0.0)
         depth = np.clip(np.maximum(q - q_hi, q_lo - q) / self.margin, 0.0, 1.0)

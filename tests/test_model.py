@@ -151,3 +151,22 @@ def test_constructor_rejects_unknown_end_effectors_and_non_revolute_models() -> 
     floating.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "root")
     with pytest.raises(ValueError, match="revolute"):
         RobotModel(floating, [], [], [], [])
+
+
+def test_limits_are_read_only_copies() -> None:
+    q_max = np.full(7, 1.0)
+    robot = RobotModel(baxter.load("left").model, -q_max, q_max, np.ones(7), [GRIPPER])
+    q_max[0] = 5.0  # the caller's array stays its own, and writeable
+    assert robot.q_max[0] == 1.0
+    with pytest.raises(ValueError, match="read-only"):
+        robot.q_min[0] = 0.0
+
+
+def test_update_returns_the_validated_q_and_never_caches_a_bad_one(robot: RobotModel) -> None:
+    q = _configuration(5)
+    np.testing.assert_array_equal(robot.update(list(q)), q)
+    np.testing.assert_array_equal(robot.update(q), q)  # cached
+    with pytest.raises(ValueError, match="shape"):
+        robot.update(q.reshape(1, 7))  # the same bytes in another shape
+    with pytest.raises(ValueError, match="finite"):
+        robot.update(np.full(7, np.nan))

@@ -1,0 +1,321 @@
+"""The HQP's row buffers: every task's rows gathered, per tick, into stack-wide arrays laid out once.
+
+A :class:`RowLayout` is derived from one tick's rows: each task gets fixed rows of the equality buffers
+(``E·qdot = b``) and of the inequality buffers (``lower ≤ C·qdot ≤ upper``), level after level, and each level
+views on its own rows (:class:`LevelRows`). Later ticks copy the rows into place (a read-only matrix that a
+task returns again, such as a shared identity, is not copied again) and validate every buffer with one check;
+the layout is derived anew when the stack's tasks or their rows' shapes or kinds change.
+
+A task's rows are of one of three kinds: all equality rows (the task returned ``lower is upper``), all
+inequality rows (``lower < upper`` row by row), or mixed (its rows with ``lower == upper`` are equality rows).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from functools import lru_cache
+
+import numpy as np
+
+from taskctl.solution import LevelReport, Status
+from taskctl.stack import Level
+from taskctl.task import Rows
+
+
+@lru_cache(maxsize=8)
+def identity(n: int) -> np.ndarray:
+    """The read-only n×n identity."""
+    eye = np.eye(n)
+    eye.flags.writeable = False
+    return eye
+
+
+class _Block:
+    """The rows of one task matrix in a buffer; it knows whether it holds the identity.
+
+    A matrix that owns read-only data and is given again is not copied again: its entries cannot have changed.
+    """
+
+    def __init__(self, dest: np.ndarray) -> None:
+        self.dest = dest
+        self.identity = False
+        self._source: np.ndarray | None = None
+
+    def put(self, A: np.ndarray) -> None:
+        """Copy ``A`` into the block (unless it is the read-only matrix copied last time)."""
+        if A is self._source:
+            return
+        self.dest[...] = A
+        n = A.shape[1]
+        self.identity = A.shape[0] == n and bool((identity(n) == A).all())
+        flags = A.flags
+        self._source = A if flags.owndata and not flags.writeable else None
+
+
+class _Slot:
+    """Where one task's rows go. ``put`` copies a tick's rows into the buffers and returns False, copying
+    nothing more, when they are not of the slot's task, shape or kind (the layout must be derived anew).
+
+    Attributes:
+        E, C: the blocks of its equality and inequality rows (None where the task has none, or when its rows
+            are mixed: then they are never joint-space).
+        m_eq, m_in: its numbers of equality and inequality rows.
+    """
+
+    def __init__(self, task: object, weight: float, rows: Rows, m_eq: int) -> None:
+        self.task, self.weight = task, weight
+        self.shape = rows.A.shape
+        self.m_eq, self.m_in = m_eq, self.shape[0] - m_eq
+        self.E: _Block | None = None
+        self.C: _Block | None = None
+
+    def accepts(self, task: object, weight: float, rows: Rows) -> bool:
+        """True when ``rows`` are from this slot's task and weight and have its shapes (kinds: subclasses)."""
+        m = self.shape[0]
+        return (
+            task is self.task
+            and weight == self.weight
+            and rows.A.shape == self.shape
+            and rows.lower.shape == (m,)
+            and rows.upper.shape == (m,)
+        )
+
+
+class _EqualitySlot(_Slot):
+    """A task returning ``lower is upper``: equality rows only."""
+
+    def __init__(self, task: object, weight: float, rows: Rows, E: np.ndarray, b: np.ndarray) -> None:
+        super().__init__(task, weight, rows, rows.m)
+        self.E, self._b = _Block(E), b
+
+    def put(self, task: object, weight: float, rows: Rows) -> bool:
+        if rows.lower is not rows.upper or not self.accepts(task, weight, rows):
+            return False
+        self.E.put(rows.A)
+        self._b[:] = rows.lower
+        return True
+
+
+class _InequalitySlot(_Slot):
+    """A task without equality rows (``lower < upper`` row by row, as :meth:`RowLayout.valid` checks)."""
+
+    def __init__(self, task: object, weight: float, rows: Rows, views: tuple[np.ndarray, ...]) -> None:
+        super().__init__(task, weight, rows, 0)
+        C, self._lower, self._upper = views
+        self.C = _Block(C)
+
+    def put(self, task: object, weight: float, rows: Rows) -> bool:
+        if rows.lower is rows.upper or not self.accepts(task, weight, rows):
+            return False
+        self.C.put(rows.A)
+        self._lower[:] = rows.lower
+        self._upper[:] = rows.upper
+        return True
+
+
+class _MixedSlot(_Slot):
+    """A task whose rows with ``lower == upper`` (``mask``) are equality rows, the others inequality rows."""
+
+    def __init__(self, task: object, weight: float, rows: Rows, views: tuple[np.ndarray, ...]) -> None:
+        self.mask = rows.lower == rows.upper
+        super().__init__(task, weight, rows, int(self.mask.sum()))
+        self._views = views
+
+    def put(self, task: object, weight: float, rows: Rows) -> bool:
+        if rows.lower is rows.upper or not self.accepts(task, weight, rows):
+            return False
+        eq = rows.lower == rows.upper
+        if not np.array_equal(eq, self.mask):
+            return False
+        ineq = ~eq
+        E, b, C, lower, upper = self._views
+        E[:], b[:] = rows.A[eq], rows.lower[eq]
+        C[:], lower[:], upper[:] = rows.A[ineq], rows.lower[ineq], rows.upper[ineq]
+        return True
+
+
+class LevelRows:
+    """One level's rows (views on the layout's buffers), each row with its task's weight.
+
+    Attributes:
+        E, b, e_weight: equality rows ``E·qdot = b``; ``unit_weights``: every e_weight is 1.
+        C, lower, upper, c_weight: inequality rows ``lower ≤ C·qdot ≤ upper`` (±inf for a free side).
+        joint_c: the inequality rows are one joint-space task (``C = I``): they can be folded into the box.
+        joint_e: every equality row is in a joint-space task (``A = I``): then ``Eᵀ W E = w_total·I`` and
+            ``Eᵀ W b = S·b``, with ``w_total`` the sum of those tasks' weights and ``S = [w_1·I … w_k·I]``.
+    """
+
+    def __init__(self, layout: RowLayout, eq: slice, ineq: slice, slots: list[_Slot]) -> None:
+        self.E, self.b, self.e_weight = layout.E[eq], layout.b[eq], layout.e_weight[eq]
+        self.C, self.lower, self.upper = layout.C[ineq], layout.lower[ineq], layout.upper[ineq]
+        self.c_weight = layout.c_weight[ineq]
+        self.unit_weights = all_true(self.e_weight == 1.0)
+        c_blocks = [slot.C for slot in slots if slot.m_in]
+        self._c_block = c_blocks[0] if len(c_blocks) == 1 else None
+        self._e_blocks = [slot.E for slot in slots if slot.m_eq]
+        n = layout.n
+        weights = [slot.weight for slot in slots if slot.m_eq]
+        self.w_total = float(sum(weights))
+        joint_shaped = all(b is not None and b.dest.shape == (n, n) for b in self._e_blocks)
+        self.S = np.hstack([w * np.eye(n) for w in weights]) if weights and joint_shaped else None
+
+    @property
+    def joint_c(self) -> bool:
+        """See the class docstring (from the blocks' current contents)."""
+        return self._c_block is not None and self._c_block.identity
+
+    @property
+    def joint_e(self) -> bool:
+        """See the class docstring (from the blocks' current contents)."""
+        return self.S is not None and all(block.identity for block in self._e_blocks)
+
+
+class RowLayout:
+    """Stack-wide row buffers and where each task's rows go in them (see the module docstring).
+
+    Args:
+        levels: the stack's levels.
+        rows: this tick's rows of every task, level by level.
+        n: number of joints.
+
+    Raises:
+        ValueError: naming the task, when a task's rows have wrong shapes.
+    """
+
+    def __init__(self, levels: Sequence[Level], rows: Sequence[Sequence[Rows]], n: int) -> None:
+        for level, level_rows in zip(levels, rows, strict=True):
+            for (task, _), task_rows in zip(level.tasks, level_rows, strict=True):
+                _check_shapes(task.name, task_rows, n)
+        counts = [[_equality_count(r) for r in level_rows] for level_rows in rows]
+        n_eq = sum(map(sum, counts))
+        n_in = sum(r.m for level_rows in rows for r in level_rows) - n_eq
+        self.n = n
+        # E, b and C share one buffer, so that one sum checks that all of them are finite.
+        self._finite = np.zeros(n_eq * n + n_eq + n_in * n)
+        self.E = self._finite[: n_eq * n].reshape(n_eq, n)
+        self.b = self._finite[n_eq * n : n_eq * (n + 1)]
+        self.C = self._finite[n_eq * (n + 1) :].reshape(n_in, n)
+        self.lower, self.upper = np.zeros(n_in), np.zeros(n_in)
+        self.e_weight, self.c_weight = np.zeros(n_eq), np.zeros(n_in)
+        self.slots: list[list[_Slot]] = []
+        self.levels: list[LevelRows] = []
+        e = c = 0
+        eq_starts: list[tuple[int, int]] = []
+        in_starts: list[tuple[int, int]] = []
+        for k, (level, level_rows, level_counts) in enumerate(zip(levels, rows, counts, strict=True)):
+            slots = []
+            for (task, weight), task_rows, m_eq in zip(level.tasks, level_rows, level_counts, strict=True):
+                slots.append(self._slot(task, weight, task_rows, m_eq, e, c))
+                e, c = e + slots[-1].m_eq, c + slots[-1].m_in
+            e0, c0 = e - sum(s.m_eq for s in slots), c - sum(s.m_in for s in slots)
+            eq_starts += [(k, e0)] if e > e0 else []
+            in_starts += [(k, c0)] if c > c0 else []
+            self.slots.append(slots)
+            self.levels.append(LevelRows(self, slice(e0, e), slice(c0, c), slots))
+        self._eq_levels, self._eq_starts = _unzip(eq_starts)
+        self._in_levels, self._in_starts = _unzip(in_starts)
+        self._eq_sums = _level_sums(self.e_weight, self._eq_starts)
+        self._in_sums = _level_sums(self.c_weight, self._in_starts)
+
+    def _slot(self, task: object, weight: float, rows: Rows, m_eq: int, e: int, c: int) -> _Slot:
+        """The slot of a task whose rows start at equality row ``e`` and inequality row ``c``."""
+        m_in = rows.m - m_eq
+        self.e_weight[e : e + m_eq] = weight
+        self.c_weight[c : c + m_in] = weight
+        eq_views = (self.E[e : e + m_eq], self.b[e : e + m_eq])
+        in_views = (self.C[c : c + m_in], self.lower[c : c + m_in], self.upper[c : c + m_in])
+        if rows.lower is rows.upper:
+            return _EqualitySlot(task, weight, rows, *eq_views)
+        if m_eq == 0:
+            return _InequalitySlot(task, weight, rows, in_views)
+        return _MixedSlot(task, weight, rows, eq_views + in_views)
+
+    def fill(self, levels: Sequence[Level], rows: Sequence[Sequence[Rows]]) -> bool:
+        """Copy a tick's rows into the buffers; False when the stack's tasks, or their rows' shapes or kinds,
+        are not this layout's (then derive a new one)."""
+        for level, level_rows, slots in zip(levels, rows, self.slots, strict=True):
+            if len(slots) != len(level_rows):
+                return False
+            for slot, (task, weight), task_rows in zip(slots, level.tasks, level_rows, strict=True):
+                if not slot.put(task, weight, task_rows):
+                    return False
+        return True
+
+    def valid(self) -> bool:
+        """True when every matrix entry and equality value is finite and every inequality row has
+        ``lower < upper`` (NaN fails; so do a +inf lower and a −inf upper)."""
+        # A sum is non-finite when any term is NaN or ±inf (or the sum overflows: junk rows anyway).
+        return math.isfinite(self._finite.sum()) and all_true(self.lower < self.upper)
+
+    def invalid_level(self) -> int:
+        """Index of the first level whose rows are not valid (see :meth:`valid`), or -1."""
+        for k, level in enumerate(self.levels):
+            if not _valid(level.E, level.b, level.C, level.lower, level.upper):
+                return k
+        return -1
+
+    def reports(self, qdot: np.ndarray, tol: float, times: Sequence[float]) -> list[LevelReport]:
+        """Per level at ``qdot``: the weighted squared residual (the slack of each row), the largest slack and
+        the number of inequality rows within ``tol`` of a bound; all levels at once."""
+        count = len(self.levels)
+        residual, slack, active = [0.0] * count, [0.0] * count, [0] * count
+        if self._eq_levels:
+            eq = self.E.dot(qdot)
+            eq -= self.b
+            squares = self._eq_sums.dot(eq * eq).tolist()
+            worst = np.maximum.reduceat(np.abs(eq), self._eq_starts).tolist()
+            for k, value, largest in zip(self._eq_levels, squares, worst, strict=True):
+                residual[k], slack[k] = value, largest
+        if self._in_levels:
+            Cx = self.C.dot(qdot)
+            outside = np.maximum(self.lower - Cx, Cx - self.upper)  # ≤ 0 where the row holds
+            starts = self._in_starts
+            at_bound = np.add.reduceat(outside >= -tol, starts).tolist()
+            worst = np.maximum.reduceat(outside, starts).tolist()
+            if max(worst) > 0.0:
+                excess = np.maximum(outside, 0.0)
+                squares = self._in_sums.dot(excess * excess).tolist()
+            else:
+                squares = [0.0] * len(starts)
+            for k, value, largest, n_active in zip(self._in_levels, squares, worst, at_bound, strict=True):
+                residual[k] += value
+                slack[k] = max(slack[k], largest)
+                active[k] = n_active
+        return [LevelReport(residual[k], slack[k], active[k], Status.OK, times[k]) for k in range(count)]
+
+
+def _equality_count(rows: Rows) -> int:
+    """Number of equality rows of a task's rows."""
+    return rows.m if rows.lower is rows.upper else int((rows.lower == rows.upper).sum())
+
+
+def _valid(E: np.ndarray, b: np.ndarray, C: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
+    finite = math.isfinite(E.sum() + b.sum() + C.sum())  # (as in RowLayout.valid)
+    return finite and all_true(lower < upper)
+
+
+def all_true(mask: np.ndarray) -> bool:
+    """``mask.all()`` for a boolean array, faster on small arrays."""
+    return np.count_nonzero(mask) == mask.size
+
+
+def _level_sums(weights: np.ndarray, starts: list[int]) -> np.ndarray:
+    """The matrix whose product with a vector of row values is each level's weighted sum of them: row j holds
+    the weights of the rows from ``starts[j]`` to the next start."""
+    sums = np.zeros((len(starts), weights.shape[0]))
+    ends = [*starts[1:], weights.shape[0]][: len(starts)]
+    for j, (first, end) in enumerate(zip(starts, ends, strict=True)):
+        sums[j, first:end] = weights[first:end]
+    return sums
+
+
+def _unzip(pairs: list[tuple[int, int]]) -> tuple[list[int], list[int]]:
+    return [k for k, _ in pairs], [start for _, start in pairs]
+
+
+def _check_shapes(name: str, rows: Rows, n: int) -> None:
+    m = rows.lower.shape[0] if rows.lower.ndim == 1 else -1
+    if rows.A.shape != (m, n) or rows.upper.shape != (m,):
+        shapes = f"A{rows.A.shape}, lower{rows.lower.shape}, upper{rows.upper.shape}"
+        raise ValueError(f"task {name}: rows of shapes {shapes} for {n} joints")
