@@ -108,7 +108,7 @@ class HQP(Solver):
                 )
             if used > 0:
                 notes.append(f"level {k}: {backends[0].name} failed, solved by {backends[used].name}")
-            times.append(_elapsed_us(tick))
+            times.append((time.perf_counter() - tick) * 1e6)
         x = cascade.x
         qdot = np.minimum(np.maximum(x, box_lo), box_hi)  # within the backends' tolerance already
         if not np.abs(qdot - x).max() <= 1e-6:  # (also when x has NaN or ±inf entries)
@@ -139,15 +139,22 @@ class _NormalEquations:
 
     Attributes:
         H: the matrix, or a float ``h`` for ``h·I``.
-        grad: the right-hand side.
+        grad: the right-hand side (None for ``H·dz`` when H is a float).
         dz: its solution (None when the Cholesky factorisation failed).
-        Ez: the level's equality rows in the null space (for fixing them), or None for a joint-space level.
+        Ez: the level's equality rows in the null space (for fixing them); None for a level without equality
+            rows and for a joint-space level (whose identity rows fix every joint velocity).
     """
 
     H: np.ndarray | float
-    grad: np.ndarray
+    grad: np.ndarray | None
     dz: np.ndarray | None
     Ez: np.ndarray | None
+
+    def matrix_and_gradient(self, r: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(H, grad)`` as an r×r matrix and a vector."""
+        if isinstance(self.H, np.ndarray):
+            return self.H, self.grad
+        return self.H * np.eye(r), self.H * self.dz
 
 
 class _Cascade:
@@ -176,13 +183,18 @@ class _Cascade:
         r = self.x.shape[0] if Z is None else Z.shape[1]
         if r == 0:
             return 0
+        if closed_form and Z is None and self.G is None and not rows.E.shape[0] and rows.joint_c:
+            self.x = self._joint_optimum(rows, damping)
+            if fix:
+                self._fix(rows, None)
+            return 0
         normal = self._normal_equations(rows, damping)
         used, dz = 0, normal.dz
         candidate = None if dz is None else self._moved(dz)
         if candidate is None or not closed_form or not self._feasible(candidate, rows):
-            H = normal.H if isinstance(normal.H, np.ndarray) else normal.H * np.eye(r)
+            H, grad = normal.matrix_and_gradient(r)
             for used, backend in enumerate(backends):  # noqa: B007 - the index is returned
-                dz = self._solve_qp(rows, H, normal.grad, backend)
+                dz = self._solve_qp(rows, H, grad, backend)
                 if dz is not None:
                     break
             else:
@@ -192,6 +204,16 @@ class _Cascade:
         if fix:
             self._fix(rows, normal.Ez)
         return used
+
+    def _joint_optimum(self, rows: LevelRows, damping: float) -> np.ndarray:
+        """The optimum of a level of one joint-space inequality task while only the box is fixed, joint by
+        joint: ``argmin w·dist(x, [lower, upper])² + λ·x²`` (at ``w/(w + λ)`` of the point of
+        ``[lower, upper]`` nearest to 0), clamped into the box (the objective is convex in each joint)."""
+        nearest = np.maximum(rows.lower, 0.0)
+        nearest += np.minimum(rows.upper, 0.0)
+        weight = float(rows.c_weight[0])
+        nearest *= weight / (weight + damping)
+        return np.minimum(np.maximum(nearest, self.lo), self.hi)
 
     def _moved(self, dz: np.ndarray) -> np.ndarray:
         """``x + Z·dz``."""
@@ -205,14 +227,13 @@ class _Cascade:
         rows ``H = λ·I`` (the step removes x's free component)."""
         Z, x = self.Z, self.x
         if not rows.E.shape[0]:
-            free = x if Z is None else Z.T.dot(x)
-            return _NormalEquations(damping, -damping * free, -free, None)
+            return _NormalEquations(damping, None, -(x if Z is None else Z.T.dot(x)), None)
         if rows.joint_e:
             h = rows.w_total + damping
             grad = rows.S.dot(rows.b) - h * x
             if Z is not None:
                 grad = Z.T.dot(grad)
-            return _NormalEquations(h, grad, grad / h, None)
+            return _NormalEquations(h, None, grad / h, None)
         Ez = rows.E if Z is None else rows.E.dot(Z)
         WEz = Ez if rows.unit_weights else rows.e_weight[:, None] * Ez
         H = Ez.T.dot(WEz)
@@ -287,7 +308,7 @@ class _Cascade:
                 self.G = rows.C.copy() if self.G is None else np.vstack([self.G, rows.C])
                 self.G_lo = np.concatenate([self.G_lo, lower])
                 self.G_hi = np.concatenate([self.G_hi, upper])
-        if rows.joint_e:  # identity rows fix every joint velocity
+        if Ez is None and rows.E.shape[0]:  # a joint-space level: identity rows fix every joint velocity
             self.Z = np.zeros((x.shape[0], 0))
         elif Ez is not None:
             null = _null_space(Ez, self.rank_tol)

@@ -55,7 +55,7 @@ class _Block:
 
 class _Slot:
     """Where one task's rows go. ``put`` copies a tick's rows into the buffers and returns False, copying
-    nothing more, when they are not of the slot's task, shape or kind (the layout must be derived anew).
+    nothing more, when they are not of the slot's task, weight, shapes or kind (derive a new layout).
 
     Attributes:
         E, C: the blocks of its equality and inequality rows (None where the task has none, or when its rows
@@ -65,20 +65,18 @@ class _Slot:
 
     def __init__(self, task: object, weight: float, rows: Rows, m_eq: int) -> None:
         self.task, self.weight = task, weight
-        self.shape = rows.A.shape
-        self.m_eq, self.m_in = m_eq, self.shape[0] - m_eq
+        m = rows.m
+        self.shapes = (rows.A.shape, (m,), (m,))
+        self.m_eq, self.m_in = m_eq, m - m_eq
         self.E: _Block | None = None
         self.C: _Block | None = None
 
     def accepts(self, task: object, weight: float, rows: Rows) -> bool:
         """True when ``rows`` are from this slot's task and weight and have its shapes (kinds: subclasses)."""
-        m = self.shape[0]
         return (
             task is self.task
             and weight == self.weight
-            and rows.A.shape == self.shape
-            and rows.lower.shape == (m,)
-            and rows.upper.shape == (m,)
+            and (rows.A.shape, rows.lower.shape, rows.upper.shape) == self.shapes
         )
 
 
@@ -191,12 +189,10 @@ class RowLayout:
         n_eq = sum(map(sum, counts))
         n_in = sum(r.m for level_rows in rows for r in level_rows) - n_eq
         self.n = n
+        self._shape = (n_eq, n_in)
         # E, b and C share one buffer, so that one sum checks that all of them are finite.
-        self._finite = np.zeros(n_eq * n + n_eq + n_in * n)
-        self.E = self._finite[: n_eq * n].reshape(n_eq, n)
-        self.b = self._finite[n_eq * n : n_eq * (n + 1)]
-        self.C = self._finite[n_eq * (n + 1) :].reshape(n_in, n)
-        self.lower, self.upper = np.zeros(n_in), np.zeros(n_in)
+        self._numbers, self._bounds = np.zeros(n_eq * n + n_eq + n_in * n), np.zeros((2, n_in))
+        self.E, self.b, self.C, self.lower, self.upper = self._views(self._numbers, self._bounds)
         self.e_weight, self.c_weight = np.zeros(n_eq), np.zeros(n_in)
         self.slots: list[list[_Slot]] = []
         self.levels: list[LevelRows] = []
@@ -246,7 +242,7 @@ class RowLayout:
         """True when every matrix entry and equality value is finite and every inequality row has
         ``lower < upper`` (NaN fails; so do a +inf lower and a −inf upper)."""
         # A sum is non-finite when any term is NaN or ±inf (or the sum overflows: junk rows anyway).
-        return math.isfinite(self._finite.sum()) and all_true(self.lower < self.upper)
+        return math.isfinite(self._numbers.sum()) and all_true(self.lower < self.upper)
 
     def invalid_level(self) -> int:
         """Index of the first level whose rows are not valid (see :meth:`valid`), or -1."""
@@ -255,21 +251,38 @@ class RowLayout:
                 return k
         return -1
 
+    def _views(self, numbers: np.ndarray, bounds: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``(E, b, C, lower, upper)`` on buffers of this layout's sizes."""
+        (n_eq, n_in), n = self._shape, self.n
+        E = numbers[: n_eq * n].reshape(n_eq, n)
+        C = numbers[n_eq * (n + 1) :].reshape(n_in, n)
+        return E, numbers[n_eq * n : n_eq * (n + 1)], C, bounds[0], bounds[1]
+
     def reports(self, qdot: np.ndarray, tol: float, times: Sequence[float]) -> list[LevelReport]:
         """Per level at ``qdot``: the weighted squared residual (the slack of each row), the largest slack and
-        the number of inequality rows within ``tol`` of a bound; all levels at once."""
+        the number of inequality rows within ``tol`` of a bound, evaluated at the first access to any of them
+        (from copies of this tick's rows)."""
+        values = _ReportValues(self, self._numbers.copy(), self._bounds.copy(), qdot.copy(), tol)
+        return [LazyLevelReport(values, k, time_us) for k, time_us in enumerate(times)]
+
+    def evaluate(
+        self, numbers: np.ndarray, bounds: np.ndarray, qdot: np.ndarray, tol: float
+    ) -> list[tuple[float, float, int]]:
+        """``(residual, slack, active)`` of every level (see :meth:`reports`) for rows in buffers like this
+        layout's, all levels at once."""
+        E, b, C, lower, upper = self._views(numbers, bounds)
         count = len(self.levels)
         residual, slack, active = [0.0] * count, [0.0] * count, [0] * count
         if self._eq_levels:
-            eq = self.E.dot(qdot)
-            eq -= self.b
+            eq = E.dot(qdot)
+            eq -= b
             squares = self._eq_sums.dot(eq * eq).tolist()
             worst = np.maximum.reduceat(np.abs(eq), self._eq_starts).tolist()
             for k, value, largest in zip(self._eq_levels, squares, worst, strict=True):
                 residual[k], slack[k] = value, largest
         if self._in_levels:
-            Cx = self.C.dot(qdot)
-            outside = np.maximum(self.lower - Cx, Cx - self.upper)  # ≤ 0 where the row holds
+            Cx = C.dot(qdot)
+            outside = np.maximum(lower - Cx, Cx - upper)  # ≤ 0 where the row holds
             starts = self._in_starts
             at_bound = np.add.reduceat(outside >= -tol, starts).tolist()
             worst = np.maximum.reduceat(outside, starts).tolist()
@@ -282,7 +295,48 @@ class RowLayout:
                 residual[k] += value
                 slack[k] = max(slack[k], largest)
                 active[k] = n_active
-        return [LevelReport(residual[k], slack[k], active[k], Status.OK, times[k]) for k in range(count)]
+        return list(zip(residual, slack, active, strict=True))
+
+
+class _ReportValues:
+    """The numbers behind one solve's level reports, evaluated once, at the first access (from copies of the
+    rows and of qdot: the layout's buffers change at the next tick)."""
+
+    def __init__(
+        self, layout: RowLayout, numbers: np.ndarray, bounds: np.ndarray, qdot: np.ndarray, tol: float
+    ) -> None:
+        self._layout, self._inputs = layout, (numbers, bounds, qdot, tol)
+        self._values: list[tuple[float, float, int]] | None = None
+
+    def of(self, level: int) -> tuple[float, float, int]:
+        """``(residual, slack, active)`` of a level."""
+        if self._values is None:
+            self._values = self._layout.evaluate(*self._inputs)
+        return self._values[level]
+
+
+class LazyLevelReport(LevelReport):
+    """A :class:`~taskctl.solution.LevelReport` of the HQP whose residual, slack and active rows are evaluated
+    (for every level of the solve together) at the first access to any of them."""
+
+    def __init__(self, values: _ReportValues, level: int, time_us: float) -> None:
+        self._values, self._level = values, level
+        self.status, self.time_us = Status.OK, time_us
+
+    @property
+    def residual(self) -> float:
+        """See LevelReport."""
+        return self._values.of(self._level)[0]
+
+    @property
+    def slack(self) -> float:
+        """See LevelReport."""
+        return self._values.of(self._level)[1]
+
+    @property
+    def active(self) -> int:
+        """See LevelReport."""
+        return self._values.of(self._level)[2]
 
 
 def _equality_count(rows: Rows) -> int:

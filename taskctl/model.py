@@ -42,6 +42,8 @@ class RobotModel:
         self.model = model
         self.data = model.createData()
         self.name = name
+        self.nq: int = model.nq
+        """Number of joints (configuration and velocity dimension)."""
         self.joint_names: tuple[str, ...] = tuple(
             model.names[j] for j in range(1, model.njoints) if model.joints[j].nq > 0
         )
@@ -60,11 +62,6 @@ class RobotModel:
         self._q = np.full(n, np.nan)
         self._q_bytes: bytes | None = None  # the bytes of the last validated q (the update cache's key)
         self._data_dot = model.createData()
-
-    @property
-    def nq(self) -> int:
-        """Number of joints (configuration and velocity dimension)."""
-        return self.model.nq
 
     @property
     def q(self) -> np.ndarray:

@@ -49,20 +49,30 @@ def _six_vector(value: np.ndarray | None, label: str) -> np.ndarray:
     if value is None:
         return np.zeros(6)
     arr = np.array(value, dtype=float)
-    if arr.shape != (6,) or not np.all(np.isfinite(arr)):
+    if arr.shape != (6,) or not np.isfinite(arr).all():
         raise ValueError(f"{label} must be a finite 6-vector [linear; angular], got {value!r}")
     return arr
+
+
+#: How far ``R·Rᵀ`` of a target rotation may be from I (``numpy.allclose`` with atol 1e-6, rtol 1e-5).
+_ORTHONORMAL_TOLERANCE = 1e-6 + 1e-5 * np.eye(3)
 
 
 def _checked_pose(pose: pin.SE3) -> pin.SE3:
     if not isinstance(pose, pin.SE3):
         raise TypeError(f"a target pose must be a pinocchio.SE3, got {type(pose).__name__}")
-    if not (np.all(np.isfinite(pose.translation)) and np.all(np.isfinite(pose.rotation))):
+    R, p = pose.rotation, pose.translation
+    if not (np.isfinite(p).all() and np.isfinite(R).all()):
         raise ValueError("target pose must be finite")
-    R = pose.rotation
-    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) <= 0:
+    if not (np.abs(R.dot(R.T) - np.eye(3)) <= _ORTHONORMAL_TOLERANCE).all() or _determinant(R) <= 0:
         raise ValueError("target rotation is not a proper rotation matrix")
     return pin.SE3(pose)
+
+
+def _determinant(R: np.ndarray) -> float:
+    """Determinant of a 3×3 matrix (the triple product of its rows)."""
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
 
 
 @dataclass(eq=False)

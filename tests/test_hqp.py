@@ -274,3 +274,27 @@ def test_nan_hard_limits_give_a_failed_solution() -> None:
     box = FixedBox(lower=np.array([np.nan, -1.0, -1.0]), upper=np.ones(3))
     solution = HQP(Stack([[task]], limits=[box])).solve(state_for(3))
     assert solution.status is Status.FAILED and "hard limits" in solution.message
+
+
+def test_joint_space_top_level_matches_the_oracle() -> None:
+    # A joint-space inequality task (A = I) on top is solved joint by joint in closed form: compare it with
+    # the oracle and the backend path, with bands that push (lower > 0 or upper < 0) and beyond the box.
+    rng = np.random.default_rng(11)
+    for _ in range(60):
+        n = int(rng.integers(3, 8))
+        centre = rng.normal(scale=2.0, size=n)
+        half = rng.uniform(0.0, 0.5, size=n)
+        top = FixedRows(name="top", A=np.eye(n), lower=centre - half, upper=centre + half)
+        below = random_task(rng, n, "below")
+        box = rng.uniform(0.5, 3.0, size=n)
+        stack = Stack([[(top, 2.0)], [below]], limits=[FixedBox(lower=-box, upper=box)], damping=DAMPING)
+        closed = HQP(stack).solve(state_for(n))
+        qp = HQP(stack, closed_form=False).solve(state_for(n))
+        assert closed.ok and qp.ok
+        optima = oracle(stack, n)
+        assert optima is not None
+        for level, report, best in zip(stack.levels, closed.levels, optima, strict=True):
+            value = residual(*weighted_rows(level, n), closed.qdot)
+            assert report.residual == pytest.approx(value, abs=1e-9, rel=1e-9)
+            assert value - best <= 1e-6 * max(1.0, best)
+        assert closed.levels[0].residual == pytest.approx(qp.levels[0].residual, abs=1e-6)

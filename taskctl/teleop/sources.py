@@ -69,6 +69,8 @@ class HalfCircle:
         self.start = pin.SE3(start)
         self.center = np.asarray(center, dtype=float)
         self.axis = axis / norm
+        self._cross = pin.skew(self.axis)  # axis × w = _cross · w
+        self._rotation, self._offset = self.start.rotation, self.start.translation - self.center
         self.angle, self.rate = float(angle), float(rate)
         self.rest_before = float(rest_before)
         self.sweep_time = self.angle / self.rate
@@ -93,14 +95,16 @@ class HalfCircle:
     def at(self, t: float) -> Reference:
         t = _check_time(t)
         moving = self.rest_before <= t < self.rest_before + self.sweep_time
-        theta = float(np.clip((t - self.rest_before) * self.rate, 0.0, self.angle))
+        theta = min(max((t - self.rest_before) * self.rate, 0.0), self.angle)
         rotation = pin.exp3(self.axis * theta)
-        arm = rotation @ (self.start.translation - self.center)
-        pose = pin.SE3(rotation @ self.start.rotation, self.center + arm)
-        omega = self.axis * (self.rate if moving else 0.0)
-        v = np.cross(omega, arm)
-        accel = np.concatenate([np.cross(omega, v), np.zeros(3)])
-        return Reference(t, pose, np.concatenate([v, omega]), accel)
+        arm = rotation.dot(self._offset)
+        pose = pin.SE3(rotation.dot(self._rotation), self.center + arm)
+        speed = self.rate if moving else 0.0  # ω = speed · axis
+        twist, accel = np.zeros(6), np.zeros(6)
+        twist[:3] = speed * self._cross.dot(arm)  # ω × arm
+        twist[3:] = speed * self.axis
+        accel[:3] = speed * self._cross.dot(twist[:3])  # ω × v
+        return Reference(t, pose, twist, accel)
 
 
 class Trajectory:
