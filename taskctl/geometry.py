@@ -22,7 +22,7 @@ def rotation_error(R_ref: np.ndarray, R_cur: np.ndarray) -> np.ndarray:
 def pose_error(ref: pin.SE3, cur: pin.SE3) -> np.ndarray:
     """``[p_ref − p_cur; rotation_error(R_ref, R_cur)]`` (6,), base frame [m; rad]."""
     error = np.empty(6)
-    error[:3] = ref.translation - cur.translation
+    np.subtract(ref.translation, cur.translation, out=error[:3])
     error[3:] = pin.log3(ref.rotation.dot(cur.rotation.T))
     return error
 

@@ -172,7 +172,13 @@ class _Cascade:
 
     def _set_box(self, lo: np.ndarray, hi: np.ndarray) -> None:
         self.lo, self.hi = lo, hi
-        self.lo_tol, self.hi_tol = lo - self.tol, hi + self.tol
+        self._widened: tuple[np.ndarray, np.ndarray] | None = None
+
+    def _widened_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """The box widened by ``tol`` (computed when first needed after each change of the box)."""
+        if self._widened is None:
+            self._widened = (self.lo - self.tol, self.hi + self.tol)
+        return self._widened
 
     def solve_level(
         self, rows: LevelRows, damping: float, backends: list[Backend], closed_form: bool, fix: bool
@@ -238,14 +244,17 @@ class _Cascade:
         WEz = Ez if rows.unit_weights else rows.e_weight[:, None] * Ez
         H = Ez.T.dot(WEz)
         H += _scaled_identity(H.shape[0], damping)
-        grad = WEz.T.dot(rows.b - rows.E.dot(x)) - damping * (x if Z is None else Z.T.dot(x))
+        if Z is None:  # Eᵀ W (b − E x) − λ x = Eᵀ W b − H x
+            grad = WEz.T.dot(rows.b) - H.dot(x)
+        else:
+            grad = WEz.T.dot(rows.b - rows.E.dot(x)) - damping * Z.T.dot(x)
         _, dz, info = lapack.dposv(H, grad)
         return _NormalEquations(H, grad, dz if info == 0 else None, Ez)
 
     def _feasible(self, x: np.ndarray, rows: LevelRows) -> bool:
         """True when ``x`` satisfies the box, the fixed rows and the level's inequality rows (within tol)."""
         tol = self.tol
-        if _outside(x, self.lo_tol, self.hi_tol):
+        if _outside(x, *self._widened_box()):
             return False
         if self.G is not None and _outside(self.G.dot(x), self.G_lo - tol, self.G_hi + tol):
             return False

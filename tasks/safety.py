@@ -159,6 +159,8 @@ class JointLimitTask(Task):
         q_lo, q_hi = interval.bounds
         # In a band the bound that pushes back (upper < 0 or lower > 0) is the reference rate.
         reference = np.minimum(upper, 0.0) + np.maximum(lower, 0.0)
-        depth = np.clip(np.maximum(q - q_hi, q_lo - q) / self.margin, 0.0, 1.0)
-        activation = 0.5 - 0.5 * np.cos(np.pi * depth)
+        depth = np.maximum(q - q_hi, q_lo - q)
+        depth *= np.pi / self.margin
+        np.clip(depth, 0.0, np.pi, out=depth)  # π·(depth into the band), 0 to π
+        activation = 0.5 - 0.5 * np.cos(depth)
         return Rows(eye, lower, upper, activation, reference, jacobian=eye)
