@@ -61,7 +61,7 @@ class Solution:
     @property
     def ok(self) -> bool:
         """True when the solve succeeded and qdot is finite."""
-        return self.status is Status.OK and bool(np.all(np.isfinite(self.qdot)))
+        return self.status is Status.OK and bool(np.isfinite(self.qdot).all())
 
     @classmethod
     def failed(cls, n: int, solver: str, message: str, time_us: float = 0.0) -> Solution:

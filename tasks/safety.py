@@ -25,16 +25,18 @@ def approach_bounds(
     interval they allow motion toward its edges, outside it they push back toward it [rad/s].
     """
     speed = np.stack([v_max, v_max])
-    lower, upper = _approach(q, np.stack([q_lo, q_hi]), gain / dt, speed)
+    lower, upper = _approach(q, np.stack([q_lo, q_hi]), gain / dt, speed, -speed)
     return lower, upper
 
 
-def _approach(q: np.ndarray, interval: np.ndarray, rate: float, speed: np.ndarray) -> np.ndarray:
-    """:func:`approach_bounds` of a stacked interval ``[q_lo; q_hi]`` and speed limits ``[v_max; v_max]``
-    (both 2×n): rows ``[lower; upper]`` [rad/s]."""
+def _approach(
+    q: np.ndarray, interval: np.ndarray, rate: float, speed: np.ndarray, neg_speed: np.ndarray
+) -> np.ndarray:
+    """:func:`approach_bounds` of a stacked interval ``[q_lo; q_hi]``, clipped to ``[neg_speed, speed]``
+    (all 2×n, speed rows ``v_max``): rows ``[lower; upper]`` [rad/s]."""
     bounds = np.subtract(interval, q)
     bounds *= rate
-    np.maximum(bounds, -speed, out=bounds)
+    np.maximum(bounds, neg_speed, out=bounds)
     return np.minimum(bounds, speed, out=bounds)
 
 
@@ -54,6 +56,7 @@ class _Interval:
         if np.any(self.bounds[0] >= self.bounds[1]):
             raise ValueError(f"margin {margin} rad leaves no safe interval for a joint of {model.name}")
         self.speed = np.stack([model.v_max, model.v_max])
+        self.neg_speed = -self.speed
 
     @classmethod
     def of(cls, model: RobotModel, margin: float, cached: _Interval | None) -> _Interval:
@@ -66,7 +69,7 @@ class _Interval:
 
     def approach(self, q: np.ndarray, gain: float, dt: float) -> np.ndarray:
         """:func:`approach_bounds` of this interval at ``q``: rows ``[lower; upper]`` (2×n) [rad/s]."""
-        return _approach(q, self.bounds, gain / dt, self.speed)
+        return _approach(q, self.bounds, gain / dt, self.speed, self.neg_speed)
 
 
 def _check_gain(gain: float) -> float:
