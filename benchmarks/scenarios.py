@@ -56,7 +56,7 @@ REACH_COUNT = 1000
 QUICK_REACH_COUNT = 40
 REACH_POS_TOL = 1e-3
 REACH_ROT_TOL = 1e-3
-REACH_TIME = 6.0
+REACH_TIME = 4.0
 
 READY = {"left_s1": -0.55, "left_e1": 1.2, "left_w1": 0.9}
 """A well-conditioned left-arm pose [rad]: Baxter's neutral pose with elbow and wrist bent further, so that
@@ -110,8 +110,9 @@ class ReachScenario:
         stall_window: a goal is given up early when its normalised error (the larger of position and
             orientation error over their tolerances) has not dropped by 1 % within this time [s], or when
             the command has come to rest without converging (see ``benchmarks.runner``): the arm is stuck,
-            in practice against joint limits (a local minimum of differential IK). Shorter windows cut
-            some slow but successful convergences (iCAT's success drops from 46 % at 3 s to 40 % at 1.5 s).
+            in practice against joint limits (a local minimum of differential IK). The window trades run time
+            against slow but successful convergences: on 200 goals iCAT reaches 46 % with a 3 s window and
+            a 6 s budget, 40 % with 1.5 s; mink 54.5 % either way.
         frame: the controlled frame.
     """
 
@@ -122,7 +123,7 @@ class ReachScenario:
     pos_tol: float = REACH_POS_TOL
     rot_tol: float = REACH_ROT_TOL
     time_budget: float = REACH_TIME
-    stall_window: float = 3.0
+    stall_window: float = 1.5
     frame: str = EE_FRAME
 
 
