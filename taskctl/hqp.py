@@ -37,6 +37,8 @@ from taskctl.stack import Stack
 from taskctl.task import State
 
 _MIN_DAMPING = 1e-12
+_NO_ROWS = np.zeros(0)
+_NO_ROWS.flags.writeable = False
 
 
 class HQP(Solver):
@@ -110,8 +112,10 @@ class HQP(Solver):
                 notes.append(f"level {k}: {backends[0].name} failed, solved by {backends[used].name}")
             times.append((time.perf_counter() - tick) * 1e6)
         x = cascade.x
-        qdot = np.minimum(np.maximum(x, box_lo), box_hi)  # within the backends' tolerance already
-        if not np.abs(qdot - x).max() <= 1e-6:  # (also when x has NaN or ±inf entries)
+        qdot = np.maximum(x, box_lo)  # within the backends' tolerance already
+        np.minimum(qdot, box_hi, out=qdot)
+        clamped = np.subtract(qdot, x)
+        if not np.abs(clamped, out=clamped).max() <= 1e-6:  # (also when x has NaN or ±inf entries)
             message = "no finite solution within the hard limits"
             return Solution.failed(n, self.name, message, _elapsed_us(start))
         reports = layout.reports(qdot, max(self.tolerance, 1e-7), times)
@@ -168,7 +172,7 @@ class _Cascade:
         self.tol, self.rank_tol = tol, rank_tol
         self._set_box(box_lo, box_hi)
         self.G: np.ndarray | None = None
-        self.G_lo = self.G_hi = np.zeros(0)
+        self.G_lo = self.G_hi = _NO_ROWS
 
     def _set_box(self, lo: np.ndarray, hi: np.ndarray) -> None:
         self.lo, self.hi = lo, hi
@@ -190,9 +194,7 @@ class _Cascade:
         if r == 0:
             return 0
         if closed_form and Z is None and self.G is None and not rows.E.shape[0] and rows.joint_c:
-            self.x = self._joint_optimum(rows, damping)
-            if fix:
-                self._fix(rows, None)
+            self._joint_level(rows, damping, fix)
             return 0
         normal = self._normal_equations(rows, damping)
         used, dz = 0, normal.dz
@@ -211,15 +213,21 @@ class _Cascade:
             self._fix(rows, normal.Ez)
         return used
 
-    def _joint_optimum(self, rows: LevelRows, damping: float) -> np.ndarray:
-        """The optimum of a level of one joint-space inequality task while only the box is fixed, joint by
-        joint: ``argmin w·dist(x, [lower, upper])² + λ·x²`` (at ``w/(w + λ)`` of the point of
-        ``[lower, upper]`` nearest to 0), clamped into the box (the objective is convex in each joint)."""
-        nearest = np.maximum(rows.lower, 0.0)
-        nearest += np.minimum(rows.upper, 0.0)
+    def _joint_level(self, rows: LevelRows, damping: float, fix: bool) -> None:
+        """Solve a level of one joint-space inequality task while only the box is fixed, joint by joint, and
+        fix it (if ``fix``): ``x = argmin w·dist(x, [lower, upper])² + λ·x²`` is ``w/(w + λ)`` of the point of
+        ``[lower, upper]`` nearest to 0, clamped into the box (the objective is convex in each joint); the box
+        then narrows to ``[lower, upper]`` widened to contain x (as :meth:`_fix` does)."""
+        lower, upper = rows.lower, rows.upper
+        x = np.maximum(lower, 0.0)  # the point nearest to 0 (lower < upper, as the layout checked)
+        np.minimum(x, upper, out=x)
         weight = float(rows.c_weight[0])
-        nearest *= weight / (weight + damping)
-        return np.minimum(np.maximum(nearest, self.lo), self.hi)
+        x *= weight / (weight + damping)
+        np.maximum(x, self.lo, out=x)
+        self.x = np.minimum(x, self.hi, out=x)
+        if fix:
+            lo, hi = np.minimum(lower, x), np.maximum(upper, x)
+            self._set_box(np.maximum(lo, self.lo, out=lo), np.minimum(hi, self.hi, out=hi))
 
     def _moved(self, dz: np.ndarray) -> np.ndarray:
         """``x + Z·dz``."""
@@ -236,10 +244,10 @@ class _Cascade:
             return _NormalEquations(damping, None, -(x if Z is None else Z.T.dot(x)), None)
         if rows.joint_e:
             h = rows.w_total + damping
-            grad = rows.S.dot(rows.b) - h * x
-            if Z is not None:
-                grad = Z.T.dot(grad)
-            return _NormalEquations(h, None, grad / h, None)
+            step = rows.S.dot(rows.b)  # dz = Zᵀ (S·b / h − x)
+            step /= h
+            step -= x
+            return _NormalEquations(h, None, step if Z is None else Z.T.dot(step), None)
         Ez = rows.E if Z is None else rows.E.dot(Z)
         WEz = Ez if rows.unit_weights else rows.e_weight[:, None] * Ez
         H = Ez.T.dot(WEz)

@@ -156,7 +156,8 @@ class JointLimitTask(Task):
         bounds = interval.approach(q, self.gain, state.dt)
         lower, upper = bounds[0], bounds[1]
         eye = identity(model.nq)
-        if not (np.count_nonzero(lower > 0.0) or np.count_nonzero(upper < 0.0)):
+        # lower ≤ upper, so lower·upper ≤ 0 exactly when 0 is in [lower, upper] (NaN: inactive too).
+        if not np.multiply(lower, upper).max() > 0.0:
             inactive = zeros(model.nq)  # every joint in its safe interval: no row is active
             return Rows(eye, lower, upper, inactive, inactive, jacobian=eye)
         q_lo, q_hi = interval.bounds
