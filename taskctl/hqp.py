@@ -33,8 +33,8 @@ from scipy.linalg import lapack
 from taskctl.backends import Backend, make_backend
 from taskctl.hqp_rows import LevelRows, RowLayout, all_true
 from taskctl.solution import Solution, Solver, Status
-from taskctl.stack import Stack
-from taskctl.task import State
+from taskctl.stack import Level, Stack
+from taskctl.task import Rows, State, Task
 
 _MIN_DAMPING = 1e-12
 _NO_ROWS = np.zeros(0)
@@ -125,16 +125,33 @@ class HQP(Solver):
         """Every task's rows of this tick in the layout's buffers (a new layout when the stack or the rows'
         shapes or kinds changed); ``ValueError`` naming the task or level on wrong shapes or invalid rows."""
         levels = self.stack.levels
-        rows = [[task.rows(state) for task, _ in level.tasks] for level in levels]
         layout = self._layout
-        if layout is not None and layout.n == n and layout.fill(levels, rows) and layout.valid():
+        called: list[Rows | None] = []
+        if layout is not None and layout.n == n and layout.update(levels, state, called) and layout.valid():
             return layout
+        # Derived anew also when the rows are invalid for their kinds (e.g. lower == upper in an inequality
+        # row written by a fast path): either they fit another layout, or they are invalid.
+        rows = _all_rows(levels, state, called)
         layout = self._layout = RowLayout(levels, rows, n)
         layout.fill(levels, rows)  # (a layout always takes the rows it was derived from)
         if not layout.valid():
             names = [task.name for task, _ in levels[layout.invalid_level()].tasks]
             raise ValueError(f"non-finite rows in level {names}")
         return layout
+
+
+def _all_rows(levels: list[Level], state: State, called: list[Rows | None]) -> list[list[Rows]]:
+    """Every task's rows of this tick, level by level: those in ``called`` (task by task from the first; None
+    for a task not called), the others from the tasks."""
+    flat = iter(called)
+    rows = []
+    for level in levels:
+        rows.append([_called_or_rows(next(flat, None), task, state) for task, _ in level.tasks])
+    return rows
+
+
+def _called_or_rows(called: Rows | None, task: Task, state: State) -> Rows:
+    return task.rows(state) if called is None else called
 
 
 @dataclass

@@ -20,7 +20,7 @@ import numpy as np
 
 from taskctl.solution import LevelReport, Status
 from taskctl.stack import Level
-from taskctl.task import Rows
+from taskctl.task import Rows, State
 
 
 @lru_cache(maxsize=8)
@@ -41,6 +41,14 @@ class _Block:
         self.dest = dest
         self.identity = False
         self._source: np.ndarray | None = None
+
+    def for_writing(self) -> np.ndarray:
+        """The block for :meth:`Task.write_rows`: read-only when it holds the identity (which must stay)."""
+        if not self.identity:
+            return self.dest
+        view = self.dest.view()
+        view.flags.writeable = False
+        return view
 
     def put(self, A: np.ndarray) -> None:
         """Copy ``A`` into the block (unless it is the read-only matrix copied last time)."""
@@ -70,6 +78,22 @@ class _Slot:
         self.m_eq, self.m_in = m_eq, m - m_eq
         self.E: _Block | None = None
         self.C: _Block | None = None
+        self._out: Rows | None = None
+
+    def write(self, task: object, weight: float, state: State) -> bool:
+        """This tick's rows written by the task's fast path (:meth:`Task.write_rows`); False when the task
+        or weight is not the slot's, or the task has no fast path for these rows (then use ``put``)."""
+        if task is not self.task or weight != self.weight:
+            return False
+        if self._out is None:
+            self._out = self._rows_view()
+            if self._out is None:
+                return False
+        return task.write_rows(state, self._out)
+
+    def _rows_view(self) -> Rows | None:
+        """The slot's rows as views on the buffers (None: no fast path for this kind of slot)."""
+        return None
 
     def accepts(self, task: object, weight: float, rows: Rows) -> bool:
         """True when ``rows`` are from this slot's task and weight and have its shapes (kinds: subclasses)."""
@@ -92,7 +116,12 @@ class _EqualitySlot(_Slot):
             return False
         self.E.put(rows.A)
         self._b[:] = rows.lower
+        self._out = None  # (the block may have become, or stopped being, the identity)
         return True
+
+    def _rows_view(self) -> Rows:
+        b = self._b
+        return Rows(self.E.for_writing(), b, b, b, b)
 
 
 class _InequalitySlot(_Slot):
@@ -109,7 +138,12 @@ class _InequalitySlot(_Slot):
         self.C.put(rows.A)
         self._lower[:] = rows.lower
         self._upper[:] = rows.upper
+        self._out = None  # (the block may have become, or stopped being, the identity)
         return True
+
+    def _rows_view(self) -> Rows:
+        lower = self._lower
+        return Rows(self.C.for_writing(), lower, self._upper, lower, lower)
 
 
 class _MixedSlot(_Slot):
@@ -190,9 +224,11 @@ class RowLayout:
         n_in = sum(r.m for level_rows in rows for r in level_rows) - n_eq
         self.n = n
         self._shape = (n_eq, n_in)
-        # E, b and C share one buffer, so that one sum checks that all of them are finite.
-        self._numbers, self._bounds = np.zeros(n_eq * n + n_eq + n_in * n), np.zeros((2, n_in))
-        self.E, self.b, self.C, self.lower, self.upper = self._views(self._numbers, self._bounds)
+        # Every row lives in one buffer (copied once for the reports); E, b and C lead, so that one sum checks
+        # that all of them are finite.
+        self._buffer = np.zeros(n_eq * (n + 1) + n_in * (n + 2))
+        self._numbers = self._buffer[: n_eq * (n + 1) + n_in * n]
+        self.E, self.b, self.C, self.lower, self.upper = self._views(self._buffer)
         self.e_weight, self.c_weight = np.zeros(n_eq), np.zeros(n_in)
         self.slots: list[list[_Slot]] = []
         self.levels: list[LevelRows] = []
@@ -238,6 +274,26 @@ class RowLayout:
                     return False
         return True
 
+    def update(self, levels: Sequence[Level], state: State, called: list[Rows | None]) -> bool:
+        """Bring a tick's rows of every task into the buffers, each through its task's fast path
+        (:meth:`Task.write_rows`) or by copying its ``rows``. False when the stack's tasks, or their rows'
+        shapes or kinds, are not this layout's: then ``called`` holds, task by task up to the misfit, the rows
+        that ``rows`` returned (None where the fast path wrote them), for deriving a new layout."""
+        if len(levels) != len(self.slots):
+            return False
+        for level, slots in zip(levels, self.slots, strict=True):
+            if len(slots) != len(level.tasks):
+                return False
+            for slot, (task, weight) in zip(slots, level.tasks, strict=True):
+                if slot.write(task, weight, state):
+                    called.append(None)
+                    continue
+                rows = task.rows(state)
+                called.append(rows)
+                if not slot.put(task, weight, rows):
+                    return False
+        return True
+
     def valid(self) -> bool:
         """True when every matrix entry and equality value is finite and every inequality row has
         ``lower < upper`` (NaN fails; so do a +inf lower and a −inf upper)."""
@@ -251,26 +307,26 @@ class RowLayout:
                 return k
         return -1
 
-    def _views(self, numbers: np.ndarray, bounds: np.ndarray) -> tuple[np.ndarray, ...]:
-        """``(E, b, C, lower, upper)`` on buffers of this layout's sizes."""
+    def _views(self, buffer: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``(E, b, C, lower, upper)`` on a buffer of this layout's size."""
         (n_eq, n_in), n = self._shape, self.n
-        E = numbers[: n_eq * n].reshape(n_eq, n)
-        C = numbers[n_eq * (n + 1) :].reshape(n_in, n)
-        return E, numbers[n_eq * n : n_eq * (n + 1)], C, bounds[0], bounds[1]
+        e_end = n_eq * (n + 1)
+        c_end = e_end + n_in * n
+        E, b = buffer[: n_eq * n].reshape(n_eq, n), buffer[n_eq * n : e_end]
+        C, bounds = buffer[e_end:c_end].reshape(n_in, n), buffer[c_end:].reshape(2, n_in)
+        return E, b, C, bounds[0], bounds[1]
 
     def reports(self, qdot: np.ndarray, tol: float, times: Sequence[float]) -> list[LevelReport]:
         """Per level at ``qdot``: the weighted squared residual (the slack of each row), the largest slack and
         the number of inequality rows within ``tol`` of a bound, evaluated at the first access to any of them
         (from copies of this tick's rows)."""
-        values = _ReportValues(self, self._numbers.copy(), self._bounds.copy(), qdot.copy(), tol)
+        values = _ReportValues(self, self._buffer.copy(), qdot.copy(), tol)
         return [LazyLevelReport(values, k, time_us) for k, time_us in enumerate(times)]
 
-    def evaluate(
-        self, numbers: np.ndarray, bounds: np.ndarray, qdot: np.ndarray, tol: float
-    ) -> list[tuple[float, float, int]]:
-        """``(residual, slack, active)`` of every level (see :meth:`reports`) for rows in buffers like this
+    def evaluate(self, buffer: np.ndarray, qdot: np.ndarray, tol: float) -> list[tuple[float, float, int]]:
+        """``(residual, slack, active)`` of every level (see :meth:`reports`) for rows in a buffer like this
         layout's, all levels at once."""
-        E, b, C, lower, upper = self._views(numbers, bounds)
+        E, b, C, lower, upper = self._views(buffer)
         count = len(self.levels)
         residual, slack, active = [0.0] * count, [0.0] * count, [0] * count
         if self._eq_levels:
@@ -302,10 +358,8 @@ class _ReportValues:
     """The numbers behind one solve's level reports, evaluated once, at the first access (from copies of the
     rows and of qdot: the layout's buffers change at the next tick)."""
 
-    def __init__(
-        self, layout: RowLayout, numbers: np.ndarray, bounds: np.ndarray, qdot: np.ndarray, tol: float
-    ) -> None:
-        self._layout, self._inputs = layout, (numbers, bounds, qdot, tol)
+    def __init__(self, layout: RowLayout, buffer: np.ndarray, qdot: np.ndarray, tol: float) -> None:
+        self._layout, self._inputs = layout, (buffer, qdot, tol)
         self._values: list[tuple[float, float, int]] | None = None
 
     def of(self, level: int) -> tuple[float, float, int]:

@@ -100,6 +100,20 @@ class Task(ABC):
     def rows(self, state: State) -> Rows:
         """The task's rows at this tick."""
 
+    def write_rows(self, state: State, out: Rows) -> bool:
+        """Optional fast path for solvers that keep row buffers (the HQP): ``out`` holds this task's rows of
+        an earlier tick (``A``, ``lower``, ``upper`` as views on the solver's buffers, ``upper is lower`` for
+        equality rows); overwrite the entries that changed so that it holds this tick's rows, and return True.
+        ``out.A`` is read-only when it holds the identity: a task must then keep it.
+
+        Return False, writing nothing, when the rows' shapes change, or when the task has no fast path (the
+        default): the solver then calls :meth:`rows`. It also does when the written rows do not fit its
+        buffers (e.g. an inequality row became an equality row), possibly after ``write_rows`` in the same
+        tick: both must be pure functions of the state. Only A, lower and upper count; ``rows`` gives the
+        rest.
+        """
+        return False
+
     def reset(self) -> None:  # noqa: B027 - optional hook, most tasks are stateless
         """Forget any internal history (called by the controller's reset)."""
 

@@ -21,6 +21,10 @@ class MinJointVelocity(Task):
         target = zeros(n)
         return Rows(identity(n), target, target, ones(n), target)
 
+    def write_rows(self, state: State, out: Rows) -> bool:
+        """Fast path (see :meth:`Task.write_rows`): the rows never change for a model."""
+        return out.lower.shape == (state.model.nq,)
+
 
 @dataclass(eq=False)
 class Posture(Task):
@@ -53,6 +57,18 @@ class Posture(Task):
         if self.q_pref.shape != (n,):
             raise ValueError(f"{self.name}: q_pref has {self.q_pref.shape[0]} entries, the model {n} joints")
         eye = identity(n)
-        error = self.q_pref - state.q
-        desired = self.gain * error
-        return Rows(eye, desired, desired, ones(n), desired, error, eye, zeros(n))
+        desired = self._rate(state.q, None)
+        return Rows(eye, desired, desired, ones(n), desired, self.q_pref - state.q, eye, zeros(n))
+
+    def write_rows(self, state: State, out: Rows) -> bool:
+        """Fast path (see :meth:`Task.write_rows`): the rate into ``out.lower`` (A stays I)."""
+        if self.q_pref.shape != out.lower.shape or out.lower.shape != (state.model.nq,):
+            return False  # (rows raises the error)
+        self._rate(state.q, out.lower)
+        return True
+
+    def _rate(self, q: np.ndarray, out: np.ndarray | None) -> np.ndarray:
+        """``gain·(q_pref − q)`` [rad/s], into ``out`` when given."""
+        rate = np.subtract(self.q_pref, q, out=out)
+        rate *= self.gain
+        return rate

@@ -152,15 +152,14 @@ class JointLimitTask(Task):
     def rows(self, state: State) -> Rows:
         """Inequality rows on qdot [rad/s] with their activations."""
         model, q = state.model, state.q
-        self._interval = interval = _Interval.of(model, self.margin, self._interval)
-        bounds = interval.approach(q, self.gain, state.dt)
+        bounds = self._bounds(state)
         lower, upper = bounds[0], bounds[1]
         eye = identity(model.nq)
         # lower ≤ upper, so lower·upper ≤ 0 exactly when 0 is in [lower, upper] (NaN: inactive too).
         if not np.multiply(lower, upper).max() > 0.0:
             inactive = zeros(model.nq)  # every joint in its safe interval: no row is active
             return Rows(eye, lower, upper, inactive, inactive, jacobian=eye)
-        q_lo, q_hi = interval.bounds
+        q_lo, q_hi = self._interval.bounds
         # In a band the bound that pushes back (upper < 0 or lower > 0) is the reference rate.
         reference = np.minimum(upper, 0.0) + np.maximum(lower, 0.0)
         depth = np.maximum(q - q_hi, q_lo - q)
@@ -168,3 +167,17 @@ class JointLimitTask(Task):
         np.clip(depth, 0.0, np.pi, out=depth)  # π·(depth into the band), 0 to π
         activation = 0.5 - 0.5 * np.cos(depth)
         return Rows(eye, lower, upper, activation, reference, jacobian=eye)
+
+    def write_rows(self, state: State, out: Rows) -> bool:
+        """Fast path (see :meth:`Task.write_rows`): the bounds into ``out`` (A stays I)."""
+        if out.lower.shape != (state.model.nq,):
+            return False
+        bounds = self._bounds(state)
+        out.lower[:] = bounds[0]
+        out.upper[:] = bounds[1]
+        return True
+
+    def _bounds(self, state: State) -> np.ndarray:
+        """The approach bounds ``[lower; upper]`` (2×n) of the safe interval at ``state.q`` [rad/s]."""
+        self._interval = _Interval.of(state.model, self.margin, self._interval)
+        return self._interval.approach(state.q, self.gain, state.dt)

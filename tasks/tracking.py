@@ -148,7 +148,26 @@ class FramePose(FrameTarget):
         """Equality rows: desired frame twist [m/s; rad/s]."""
         error = self.error(state.model)
         J = state.model.frame_jacobian(self.frame)
-        return self._masked_rows(J, self.twist + self._gain * error, error)
+        return self._masked_rows(J, self._desired(error), error)
+
+    def write_rows(self, state: State, out: Rows) -> bool:
+        """Fast path (see :meth:`Task.write_rows`): the masked Jacobian and desired twist into ``out``."""
+        J = state.model.frame_jacobian(self.frame)
+        if out.A.shape[1] != J.shape[1] or not out.A.flags.writeable:
+            return False  # (another model; or a 6-joint Jacobian that was the identity)
+        desired = self._desired(self.error(state.model))
+        rows = self._rows
+        if rows is None:
+            out.A[:] = J
+            out.lower[:] = desired
+        else:
+            np.take(J, rows, axis=0, out=out.A)
+            np.take(desired, rows, out=out.lower)
+        return True
+
+    def _desired(self, error: np.ndarray) -> np.ndarray:
+        """``v_ref + K·e`` (6,) [m/s; rad/s]."""
+        return self.twist + self._gain * error
 
 
 @dataclass(eq=False)

@@ -7,13 +7,16 @@ from dataclasses import dataclass
 from types import SimpleNamespace
 
 import numpy as np
+import pinocchio as pin
 import pytest
 import qpsolvers
 from qpsolvers.warnings import SparseConversionWarning
 
+from robots import baxter
 from taskctl import Limit, Rows, Stack, State, Status, Task
 from taskctl.backends import Backend
 from taskctl.hqp import HQP
+from tasks import standard_stack
 
 # The oracle reports its non-optimal Clarabel terminations itself (see solve_tightly).
 pytestmark = pytest.mark.filterwarnings("ignore:Clarabel.rs terminated:UserWarning")
@@ -298,3 +301,59 @@ def test_joint_space_top_level_matches_the_oracle() -> None:
             assert report.residual == pytest.approx(value, abs=1e-9, rel=1e-9)
             assert value - best <= 1e-6 * max(1.0, best)
         assert closed.levels[0].residual == pytest.approx(qp.levels[0].residual, abs=1e-6)
+
+
+@dataclass(eq=False)
+class RowsOnly(Task):
+    """Another task's rows without its fast path (``Task.write_rows``)."""
+
+    inner: Task = None
+
+    def rows(self, state: State) -> Rows:
+        return self.inner.rows(state)
+
+
+FRAME = "left_gripper"
+
+
+def test_fast_paths_give_the_solutions_of_the_rows() -> None:
+    arm = baxter.load("left")
+    fast = standard_stack(arm)
+    slow = Stack(
+        [[(RowsOnly(inner=task, name=task.name), w) for task, w in level.tasks] for level in fast.levels],
+        limits=fast.limits,
+        damping=[level.damping for level in fast.levels],
+    )
+    q = np.array([0.0, -0.6, 0.0, 1.2, 0.0, 0.6, 0.0])
+    arm.update(q)
+    fast.task(f"FramePose[{FRAME}]").set_target(arm.frame_pose(FRAME) * pin.SE3(np.eye(3), np.full(3, 0.02)))
+    hqp_fast, hqp_slow = HQP(fast), HQP(slow)
+    # s0 from inside its safe interval through the band to just beyond its limit (the joint-limit rows turn
+    # equality rows from 0.07 rad before it) and back: the fast path's layouts change with the rows' kinds.
+    for s0 in [*np.linspace(0.0, arm.q_max[0] + 0.01, 12), 0.5, 0.0]:
+        q[0] = s0
+        arm.update(q)
+        state = State(arm, q.copy(), np.zeros(7), 0.01)
+        expected, solution = hqp_slow.solve(state), hqp_fast.solve(state)
+        assert solution.ok and expected.ok
+        np.testing.assert_allclose(solution.qdot, expected.qdot, rtol=0, atol=1e-12)
+        for report, other in zip(solution.levels, expected.levels, strict=True):
+            assert report.residual == pytest.approx(other.residual, abs=1e-12)
+            assert report.active == other.active
+
+
+def test_rows_are_asked_once_per_tick_when_the_layout_changes() -> None:
+    class Counting(FixedRows):
+        calls = 0
+
+        def rows(self, state: State) -> Rows:
+            self.calls += 1
+            return super().rows(state)
+
+    task = Counting(A=np.eye(2), lower=-np.ones(2), upper=np.ones(2), name="counting")
+    hqp = HQP(Stack([[task]]))
+    for k, upper in enumerate([np.ones(2), np.array([1.0, -1.0]), np.ones(2)], start=1):
+        task.upper = upper  # the second tick turns a row into an equality row: a new layout
+        task.lower = np.minimum(task.lower, upper)
+        assert hqp.solve(state_for(2)).ok
+        assert task.calls == k

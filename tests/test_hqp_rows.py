@@ -17,7 +17,23 @@ class Given(Task):
         self.current = rows
 
     def rows(self, state: object) -> Rows:
+        self.calls += 1
         return self.current
+
+    calls = 0
+
+
+class FastGiven(Given):
+    """A Given task with a fast path (``Task.write_rows``) for rows of the shapes it holds."""
+
+    def write_rows(self, state: object, out: Rows) -> bool:
+        rows = self.current
+        if rows.A.shape != out.A.shape:
+            return False
+        if out.A.flags.writeable:
+            out.A[:] = rows.A
+        out.lower[:], out.upper[:] = rows.lower, rows.upper
+        return True
 
 
 def inequality(A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> Rows:
@@ -151,3 +167,32 @@ def test_reports_match_a_direct_computation() -> None:
         assert report.slack == pytest.approx(slack, rel=1e-12)
         assert report.active == active
     assert [r.time_us for r in reports] == [1.0, 2.0, 3.0]
+
+
+def test_update_writes_through_fast_paths_and_copies_the_other_rows() -> None:
+    fast = FastGiven(inequality(np.eye(2), -np.ones(2), np.ones(2)), "fast")
+    slow = Given(Rows.equality(np.ones((1, 2)), np.zeros(1)), "slow")
+    stack = Stack([[fast], [slow]])
+    layout = fresh(stack, 2)
+    fast.current = inequality(np.eye(2), -2.0 * np.ones(2), np.ones(2))
+    slow.current = Rows.equality(np.array([[1.0, -1.0]]), np.array([3.0]))
+    fast.calls = slow.calls = 0
+    called: list[Rows | None] = []
+    assert layout.update(stack.levels, None, called) and layout.valid()
+    assert (fast.calls, slow.calls) == (0, 1) and called == [None, slow.current]
+    np.testing.assert_array_equal(layout.levels[0].lower, [-2.0, -2.0])
+    np.testing.assert_array_equal(layout.levels[1].E, [[1.0, -1.0]])
+    assert layout.levels[0].joint_c  # (the identity, read-only for the fast path, stayed)
+    slow.current = Rows.equality(np.ones((2, 2)), np.zeros(2))  # another shape: a new layout is needed
+    called.clear()
+    assert not layout.update(stack.levels, None, called)
+    assert called == [None, slow.current]
+
+
+def test_update_refuses_another_stack() -> None:
+    fast = FastGiven(inequality(np.eye(2), -np.ones(2), np.ones(2)), "fast")
+    layout = fresh(Stack([[fast]]), 2)
+    second = FastGiven(fast.current, "second")
+    others = [[[second]], [[fast], [second]], [[fast, second]], [[(fast, 2.0)]]]
+    for levels in others:
+        assert not layout.update(Stack(levels).levels, None, [])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from rows_fast_path import assert_writes_its_rows, buffers_of
 
 from robots import baxter
 from taskctl import State
@@ -51,3 +52,21 @@ def test_shared_constant_rows_are_read_only() -> None:
         rows.A[0, 0] = 2.0
     with pytest.raises(ValueError):
         rows.lower[0] = 1.0
+
+
+def test_fast_paths_write_the_rows() -> None:
+    posture, minimum = Posture(ARM.neutral(), gain=2.0), MinJointVelocity()
+    q = ARM.neutral() + 0.1
+    earlier_posture, earlier_minimum = posture.rows(state(q)), minimum.rows(state(q))
+    now = state(q + 0.05)
+    assert_writes_its_rows(posture, earlier_posture, now)
+    assert_writes_its_rows(minimum, earlier_minimum, now)
+
+
+def test_posture_fast_path_declines_a_wrongly_sized_target() -> None:
+    posture = Posture(ARM.neutral())
+    out = buffers_of(posture.rows(state(ARM.neutral())))
+    posture.set_target(np.zeros(6))
+    assert not posture.write_rows(state(ARM.neutral()), out)
+    with pytest.raises(ValueError, match="6 entries"):
+        posture.rows(state(ARM.neutral()))

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from rows_fast_path import assert_writes_its_rows
 
 from robots import baxter
 from taskctl import State
@@ -106,3 +107,11 @@ def test_joint_limit_task_rejects_a_margin_wider_than_the_range() -> None:
         JointLimitTask(margin=1.5).rows(state(ARM.neutral()))
     with pytest.raises(ValueError):
         JointLimitTask(margin=-0.1)
+
+
+def test_joint_limit_task_fast_path_writes_the_bounds() -> None:
+    task = JointLimitTask(margin=0.1, gain=0.5)
+    earlier = task.rows(state(ARM.neutral()))  # inside the safe interval
+    q = ARM.neutral()
+    q[0] = ARM.q_max[0] - 0.05  # in the band: a push back
+    assert_writes_its_rows(task, earlier, state(q))

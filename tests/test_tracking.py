@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from rows_fast_path import assert_writes_its_rows, buffers_of
 
 from robots import baxter
-from taskctl import State
+from taskctl import Rows, State
 from taskctl.reference import Reference
 from tasks import FramePose, FramePoseSecondOrder
 
@@ -131,3 +132,22 @@ def test_second_order_rows_follow_the_discretised_law() -> None:
     expected = twist_prev + dt * (accel - bias + kv * (twist - twist_prev) + kp * rows.error)
     np.testing.assert_allclose(rows.lower, expected, atol=1e-7)
     np.testing.assert_allclose(rows.error, [0.01, 0, 0, 0, 0, 0], atol=1e-12)
+
+
+@pytest.mark.parametrize("mask", [None, "position", [True, False, True, False, False, True]])
+def test_fast_path_writes_the_masked_rows(mask) -> None:
+    task = FramePose(FRAME, mask=mask, gain=3.0)
+    task.set_target(offset_target(np.array([0.01, 0.02, 0.03]), np.array([0.1, 0.0, 0.0])))
+    task.twist = np.array([0.1, 0.0, -0.1, 0.0, 0.2, 0.0])
+    earlier = task.rows(state())
+    assert_writes_its_rows(task, earlier, state(Q + 0.05))
+
+
+def test_fast_path_declines_another_model_and_an_identity_matrix() -> None:
+    task = FramePose(FRAME)
+    task.set_target_from_model(state().model)
+    out = buffers_of(task.rows(state()))
+    wrong_width = Rows(np.zeros((6, 5)), out.lower, out.lower, out.lower, out.lower)
+    assert not task.write_rows(state(), wrong_width)
+    out.A.flags.writeable = False  # (as the HQP gives a block holding the identity)
+    assert not task.write_rows(state(), out)
