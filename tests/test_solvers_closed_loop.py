@@ -138,8 +138,8 @@ def test_recorded_half_circle_reproduces_the_2020_reference_numbers(name: str, s
 
 def test_default_regularization_tracks_the_recorded_half_circle_far_better(shared_data) -> None:
     # Amplitude 1e−4 instead of the 2020's 1: the stretched arm's radial direction is no longer damped away.
-    # Measured: onset 6.6 mm / 0.017 rad (a sharper reaction to the onset sample), steady max 0.03 mm,
-    # RMS 0.004 mm, 1e−4 mm after the rest (2020 constants: 5.1 / 0.0034, 0.82, 0.46, 2.1 mm).
+    # Measured: onset 8.9 mm / 0.0076 rad (a sharper reaction to the onset sample), steady max 0.061 mm,
+    # RMS 0.007 mm, 1e−4 mm after the rest (2020 constants: 5.1 / 0.0034, 0.82, 0.46, 2.1 mm).
     model = baxter.load("left", limits="sofar")
     q0 = np.zeros(7)
     stack = standard_stack(model, q_posture=q0)
