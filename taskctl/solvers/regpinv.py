@@ -18,7 +18,8 @@ region (σ_J ≈ 0.02–0.04 from e1 = 0 to 0.3 rad). There the 2020 iCAT cannot
 gripper 0.3 m from e1 = 0.3 rad it lags by 283 mm. :data:`DEFAULT` keeps the 2020 η and β with amplitude 1e−4
 (λ = 0.01, the standard stack's HQP damping of the tracking level): 0.33 mm on the same path, and the same or
 lower error on the half-circle and at the singularity (benchmark scenarios ``retract``, ``halfcircle``,
-``singularity``, kinematic).
+``singularity``, kinematic). It is worse where the target lies out of reach behind a joint limit
+(``joint-limit``: 0.20 m instead of 0.13 m worst error), where the stronger damping keeps the arm calmer.
 """
 
 from __future__ import annotations
