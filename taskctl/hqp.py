@@ -183,8 +183,9 @@ class _Cascade:
     identity), the box (narrowed by fixed joint-space rows) and the fixed rows ``G_lo ≤ G·x ≤ G_hi``."""
 
     def __init__(self, box_lo: np.ndarray, box_hi: np.ndarray, tol: float, rank_tol: float) -> None:
-        n = box_lo.shape[0]
-        self.x = np.zeros(n)
+        # The start nearest to 0 within the box: the QPs' bounds, widened to contain x, keep the box then.
+        self.x = np.maximum(box_lo, 0.0)
+        np.minimum(self.x, box_hi, out=self.x)
         self.Z: np.ndarray | None = None
         self.tol, self.rank_tol = tol, rank_tol
         self._set_box(box_lo, box_hi)

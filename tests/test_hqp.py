@@ -328,9 +328,9 @@ def test_fast_paths_give_the_solutions_of_the_rows() -> None:
     arm.update(q)
     fast.task(f"FramePose[{FRAME}]").set_target(arm.frame_pose(FRAME) * pin.SE3(np.eye(3), np.full(3, 0.02)))
     hqp_fast, hqp_slow = HQP(fast), HQP(slow)
-    # s0 from inside its safe interval through the band to just beyond its limit (the joint-limit rows turn
+    # s0 from inside its safe interval through the band to beyond its limit (the joint-limit rows turn
     # equality rows from 0.07 rad before it) and back: the fast path's layouts change with the rows' kinds.
-    for s0 in [*np.linspace(0.0, arm.q_max[0] + 0.01, 12), 0.5, 0.0]:
+    for s0 in [*np.linspace(0.0, arm.q_max[0] + 0.2, 12), 0.5, 0.0]:
         q[0] = s0
         arm.update(q)
         state = State(arm, q.copy(), np.zeros(7), 0.01)
@@ -357,3 +357,17 @@ def test_rows_are_asked_once_per_tick_when_the_layout_changes() -> None:
         task.lower = np.minimum(task.lower, upper)
         assert hqp.solve(state_for(2)).ok
         assert task.calls == k
+
+
+def test_a_joint_beyond_its_limit_is_pushed_back_at_its_speed_limit() -> None:
+    arm = baxter.load("left")
+    stack = standard_stack(arm)
+    q = np.array([0.0, -0.6, 0.0, 1.2, 0.0, 0.6, 0.0])
+    arm.update(q)
+    stack.task(f"FramePose[{FRAME}]").set_target(arm.frame_pose(FRAME))
+    q[0] = arm.q_max[0] + 0.05  # the hard limits leave one velocity for s0: -v_max
+    arm.update(q)
+    solution = HQP(stack).solve(State(arm, q, np.zeros(7), 0.01))
+    assert solution.ok, solution.message
+    assert solution.qdot[0] == pytest.approx(-arm.v_max[0], abs=1e-9)
+    assert np.all(np.abs(solution.qdot) <= arm.v_max + 1e-12)
