@@ -80,16 +80,14 @@ class _Slot:
         self.C: _Block | None = None
         self._out: Rows | None = None
 
-    def write(self, task: object, weight: float, state: State) -> bool:
-        """This tick's rows written by the task's fast path (:meth:`Task.write_rows`); False when the task
-        or weight is not the slot's, or the task has no fast path for these rows (then use ``put``)."""
-        if task is not self.task or weight != self.weight:
-            return False
+    def write(self, state: State) -> bool:
+        """This tick's rows written by the slot's task through its fast path (:meth:`Task.write_rows`); False
+        when it has none for these rows (then use ``put``)."""
         if self._out is None:
             self._out = self._rows_view()
             if self._out is None:
                 return False
-        return task.write_rows(state, self._out)
+        return self.task.write_rows(state, self._out)
 
     def _rows_view(self) -> Rows | None:
         """The slot's rows as views on the buffers (None: no fast path for this kind of slot)."""
@@ -285,7 +283,7 @@ class RowLayout:
             if len(slots) != len(level.tasks):
                 return False
             for slot, (task, weight) in zip(slots, level.tasks, strict=True):
-                if slot.write(task, weight, state):
+                if task is slot.task and weight == slot.weight and slot.write(state):
                     called.append(None)
                     continue
                 rows = task.rows(state)
