@@ -130,9 +130,13 @@ class JointLimitTask(Task):
     """Keep the joints out of a band of width ``margin`` inside their position limits (an inequality task).
 
     Rows: ``A = I``; ``lower``/``upper`` are the approach bounds (see :func:`approach_bounds`) of the safe
-    interval ``[q_min + margin, q_max − margin]``: free motion inside it (up to ``v_max``), a push back toward
-    it inside the band (at most ``v_max``). ``activation`` is the iCAT raised cosine of the band: 0 at its
-    inner edge, 1 at (and beyond) the limit. ``reference`` is the rate toward the safe interval (0 inside it).
+    interval ``[q_min + margin, q_max − margin]`` with their pushing side cut at 0: inside the interval a joint
+    may approach its edge (closing at most ``gain`` of the distance per period, up to ``v_max``); inside the
+    band it may not move deeper, but is not pushed out either, so a lower level is never sacrificed just
+    because it started in a band (e.g. Baxter's e1 at 0, 0.05 rad above its URDF limit). ``activation`` is the
+    iCAT raised cosine of the band: 0 at its inner edge, 1 at (and beyond) the limit. ``reference`` is the rate
+    back toward the safe interval (0 inside it, at most ``v_max``): closed-form solvers such as iCAT track it,
+    weighted by the activation.
 
     Attributes:
         margin: band width [rad]; must be below half of every joint's range.
@@ -152,8 +156,8 @@ class JointLimitTask(Task):
     def rows(self, state: State) -> Rows:
         """Inequality rows on qdot [rad/s] with their activations."""
         model, q = state.model, state.q
-        bounds = self._bounds(state)
-        lower, upper = bounds[0], bounds[1]
+        approach = self._approach(state)
+        lower, upper = approach[0], approach[1]
         eye = identity(model.nq)
         # lower ≤ upper, so lower·upper ≤ 0 exactly when 0 is in [lower, upper] (NaN: inactive too).
         if not np.multiply(lower, upper).max() > 0.0:
@@ -162,6 +166,7 @@ class JointLimitTask(Task):
         q_lo, q_hi = self._interval.bounds
         # In a band the bound that pushes back (upper < 0 or lower > 0) is the reference rate.
         reference = np.minimum(upper, 0.0) + np.maximum(lower, 0.0)
+        lower, upper = np.minimum(lower, 0.0), np.maximum(upper, 0.0)
         depth = np.maximum(q - q_hi, q_lo - q)
         depth *= np.pi / self.margin
         np.clip(depth, 0.0, np.pi, out=depth)  # π·(depth into the band), 0 to π
@@ -172,12 +177,12 @@ class JointLimitTask(Task):
         """Fast path (see :meth:`Task.write_rows`): the bounds into ``out`` (A stays I)."""
         if out.lower.shape != (state.model.nq,):
             return False
-        bounds = self._bounds(state)
-        out.lower[:] = bounds[0]
-        out.upper[:] = bounds[1]
+        approach = self._approach(state)
+        np.minimum(approach[0], 0.0, out=out.lower)
+        np.maximum(approach[1], 0.0, out=out.upper)
         return True
 
-    def _bounds(self, state: State) -> np.ndarray:
+    def _approach(self, state: State) -> np.ndarray:
         """The approach bounds ``[lower; upper]`` (2×n) of the safe interval at ``state.q`` [rad/s]."""
         self._interval = _Interval.of(state.model, self.margin, self._interval)
         return self._interval.approach(state.q, self.gain, state.dt)

@@ -85,21 +85,26 @@ def test_sofar_activation_values() -> None:
     assert rows.activation[5] == pytest.approx(0.000484, abs=5e-7)
 
 
-def test_joint_limit_task_rows_push_out_of_the_band_at_most_at_v_max() -> None:
+def test_joint_limit_task_rows_hold_the_band_and_refer_back_out_at_most_at_v_max() -> None:
     task = JointLimitTask(margin=0.1, gain=0.5)
     q = ARM.neutral()
     q[0] = ARM.q_max[0] - 0.05  # in the upper band of s0
     q[3] = 1.0  # e1 well inside its range
     rows = task.rows(state(q))
     np.testing.assert_array_equal(rows.A, np.eye(7))
-    assert rows.upper[0] == -ARM.v_max[0]  # 0.5·(−0.05)/0.01 = −2.5 rad/s, capped at −1.5
-    assert rows.reference[0] == -ARM.v_max[0]
+    assert rows.upper[0] == 0.0  # no deeper into the band, no push out
+    assert rows.lower[0] == -ARM.v_max[0]  # free to leave it
+    assert rows.reference[0] == -ARM.v_max[0]  # 0.5·(−0.05)/0.01 = −2.5 rad/s, capped at −1.5
     assert rows.activation[0] == pytest.approx(0.5)
     assert rows.lower[3] < 0 < rows.upper[3] and rows.reference[3] == 0.0 and rows.activation[3] == 0.0
-    # Deep outside the limit: fully active, still capped.
+    # Approaching the band from inside: at most gain·distance/dt toward its edge.
+    q[3] = ARM.q_min[3] + 0.1 + 0.002
+    rows = task.rows(state(q))
+    assert rows.lower[3] == pytest.approx(-0.5 * 0.002 / 0.01)
+    # Deep outside the limit: fully active, reference still capped.
     q[0] = ARM.q_max[0] + 0.3
     rows = task.rows(state(q))
-    assert rows.activation[0] == 1.0 and rows.upper[0] == -ARM.v_max[0]
+    assert rows.activation[0] == 1.0 and rows.upper[0] == 0.0 and rows.reference[0] == -ARM.v_max[0]
 
 
 def test_joint_limit_task_rejects_a_margin_wider_than_the_range() -> None:

@@ -3,9 +3,9 @@ MuJoCo Baxter: the left gripper swept 1.2 rad about joint s0's axis at 0.3 rad/s
 by the standard stack. Writes ``log.csv``, the figures of ``taskctl log plot``, ``summary.json`` (the keys of
 ``taskctl track``) and, with ``--video``, ``demo.mp4``.
 
-The default limit set is the 2020 system's (``sofar``): at q = 0 Baxter's elbow e1 sits 0.05 rad above its
-URDF lower limit, inside the stack's 0.1 rad joint-limit margin, so with ``--limits urdf`` the top-priority
-limit task bends the elbow and the stretched arm falls short of the circle by ≈ 1 mm (reported, not hidden).
+The default limit set is the official URDF's; ``--limits sofar`` runs with the 2020 system's. At q = 0 the
+elbow e1 sits 0.05 rad above its URDF lower limit, inside the stack's 0.1 rad joint-limit band: the band task
+keeps it from going deeper without pushing it out, so the sweep is tracked the same with either set.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--video", action="store_true", help="also render demo.mp4 (offscreen)")
     add_common_arguments(parser)
     parser.add_argument(
-        "--limits", default="sofar", choices=sorted(baxter.LIMIT_SETS), help="joint limit set"
+        "--limits", default="urdf", choices=sorted(baxter.LIMIT_SETS), help="joint limit set"
     )
 
 
