@@ -11,7 +11,7 @@ import sys
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "model": ("robots.baxter.summary", "print the Baxter model summary and render a PNG of it"),
-    "demo": ("taskctl.teleop.demo", "replay the half-circle on the MuJoCo Baxter and write log, plots, summary"),
+    "demo": ("taskctl.teleop.demo", "replay the half-circle on the MuJoCo Baxter: log, plots, summary"),
     "track": ("taskctl.teleop.track", "track a reference CSV headless and write a log and a JSON summary"),
     "teleop": ("taskctl.teleop.prompt", "run the interactive teleoperation session"),
     "log": ("taskctl.teleop.logplot", "work with joint logs (log plot LOG.csv)"),

@@ -70,8 +70,9 @@ class Solution:
 
 
 class Solver(ABC):
-    """A velocity-level IK solver working on a Stack. ``solve`` never raises on numerical trouble: it returns a
-    failed Solution instead."""
+    """A velocity-level IK solver working on a Stack.
+
+    ``solve`` never raises on numerical trouble: it returns a failed Solution instead."""
 
     name: str = "solver"
 

@@ -1,9 +1,9 @@
 """The task protocol: what every task and every hard limit gives a solver.
 
-The decision variable of every level is the joint velocity ``qdot`` [rad/s], held over the control period ``dt``
-[s]. A task asks for ``lower <= A @ qdot <= upper`` row by row (``lower == upper`` for an equality row, ±inf
-for the free side of a one-sided inequality). Hard limits are not tasks: they are velocity box bounds that every
-level of every solver must respect.
+The decision variable of every level is the joint velocity ``qdot`` [rad/s], held over the control period
+``dt`` [s]. A task asks for ``lower <= A @ qdot <= upper`` row by row (``lower == upper`` for an equality row,
+±inf for the free side of a one-sided inequality). Hard limits are not tasks: they are velocity box bounds
+that every level of every solver must respect.
 """
 
 from __future__ import annotations
@@ -88,7 +88,7 @@ class Rows:
 
 @dataclass
 class Task(ABC):
-    """A task: given the state, it returns rows on ``qdot``. Subclasses are small and state units and frames."""
+    """A task: given the state, it returns rows on ``qdot``; subclasses state their units and frames."""
 
     name: str = field(default="", kw_only=True)
 

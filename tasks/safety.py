@@ -129,14 +129,14 @@ class JointVelocityLimits(Limit):
 class JointLimitTask(Task):
     """Keep the joints out of a band of width ``margin`` inside their position limits (an inequality task).
 
-    Rows: ``A = I``; ``lower``/``upper`` are the approach bounds (see :func:`approach_bounds`) of the safe
-    interval ``[q_min + margin, q_max − margin]`` with their pushing side cut at 0: inside the interval a joint
-    may approach its edge (closing at most ``gain`` of the distance per period, up to ``v_max``); inside the
-    band it may not move deeper, but is not pushed out either, so a lower level is never sacrificed just
-    because it started in a band (e.g. Baxter's e1 at 0, 0.05 rad above its URDF limit). ``activation`` is the
-    iCAT raised cosine of the band: 0 at its inner edge, 1 at (and beyond) the limit. ``reference`` is the rate
-    back toward the safe interval (0 inside it, at most ``v_max``): closed-form solvers such as iCAT track it,
-    weighted by the activation.
+    Rows: ``A = I``; ``lower``/``upper`` are the approach bounds (see :func:`approach_bounds`) of the
+    safe interval ``[q_min + margin, q_max − margin]`` with their pushing side cut at 0: inside the interval
+    a joint may approach its edge (closing at most ``gain`` of the distance per period, up to ``v_max``);
+    inside the band it may not move deeper, but is not pushed out either, so a lower level is never
+    sacrificed just because it started in a band (e.g. Baxter's e1 at 0, 0.05 rad above its URDF limit).
+    ``activation`` is the iCAT raised cosine of the band: 0 at its inner edge, 1 at (and beyond) the limit.
+    ``reference`` is the rate back toward the safe interval (0 inside it, at most ``v_max``): closed-form
+    solvers such as iCAT track it, weighted by the activation.
 
     Attributes:
         margin: band width [rad]; must be below half of every joint's range.

@@ -31,9 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
     parser.add_argument("--video", action="store_true", help="also render demo.mp4 (offscreen)")
     add_common_arguments(parser)
-    parser.add_argument(
-        "--limits", default="urdf", choices=sorted(baxter.LIMIT_SETS), help="joint limit set"
-    )
+    parser.add_argument("--limits", default="urdf", choices=sorted(baxter.LIMIT_SETS), help="joint limit set")
 
 
 def run(args: argparse.Namespace) -> int:
