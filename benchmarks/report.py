@@ -156,7 +156,8 @@ class Goals:
     Attributes:
         solver: the solver under test; peer: the one whose tick time it must beat.
         reach: the reach scenario's name; success: the success rate it must reach there.
-        error_key: the tracking error compared across solvers.
+        error_key: the tracking error compared across solvers (its backend variants, ``<solver>-…``, are
+            not counted as others).
     """
 
     solver: str = "hqp"
@@ -187,6 +188,10 @@ class Goals:
         )
         return lines
 
+    def _variant(self, name: str) -> bool:
+        """The solver under test or one of its backend variants (``hqp``, ``hqp-proxqp``, …)."""
+        return name == self.solver or name.startswith(f"{self.solver}-")
+
     def _reach_success(self, scenario: str, cases: dict[str, dict[str, Value]]) -> str:
         rate = cases[self.solver].get("success_rate")
         verdict = "PASS" if isinstance(rate, float) and rate >= self.success else "MISS"
@@ -194,7 +199,7 @@ class Goals:
 
     def _lowest_error(self, scenario: str, cases: dict[str, dict[str, Value]]) -> str:
         mine = cases[self.solver].get(self.error_key)
-        others = {s: m.get(self.error_key) for s, m in cases.items() if s != self.solver}
+        others = {s: m.get(self.error_key) for s, m in cases.items() if not self._variant(s)}
         others = {s: v for s, v in others.items() if isinstance(v, int | float)}
         if not isinstance(mine, int | float) or not others:
             return f"MISS {scenario}: no {self.error_key} to compare"
