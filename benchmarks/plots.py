@@ -41,13 +41,14 @@ def plot_all(results: Sequence[CaseResult], out_dir: Path) -> list[Path]:
 
 def _error_figure(scenario: str, cases: Sequence[CaseResult]) -> plt.Figure:
     figure, (pos_ax, ori_ax) = plt.subplots(2, 1, sharex=True, figsize=(9, 6), constrained_layout=True)
-    for case in cases:
+    for index, case in enumerate(cases):
+        style = _style(index)
         t = np.asarray(case.series["t"])
         pos_ax.semilogy(
-            t, np.maximum(np.asarray(case.series["pos_err"]) * 1e3, FLOOR * 1e3), label=case.solver
+            t, np.maximum(np.asarray(case.series["pos_err"]) * 1e3, FLOOR * 1e3), label=case.solver, **style
         )
         ori_ax.semilogy(
-            t, np.maximum(np.asarray(case.series["ori_err"]) * 1e3, FLOOR * 1e3), label=case.solver
+            t, np.maximum(np.asarray(case.series["ori_err"]) * 1e3, FLOOR * 1e3), label=case.solver, **style
         )
     pos_ax.set_ylabel("position error [mm]")
     ori_ax.set_ylabel("orientation error [mrad]")
@@ -59,13 +60,18 @@ def _error_figure(scenario: str, cases: Sequence[CaseResult]) -> plt.Figure:
     return figure
 
 
+def _style(index: int) -> dict[str, str]:
+    """Distinct colour and line style for up to 40 solvers (the 10 tab10 colours × 4 dash styles)."""
+    return {"color": f"C{index % 10}", "linestyle": ("-", "--", ":", "-.")[index // 10 % 4]}
+
+
 def _reach_figure(scenario: str, cases: Sequence[CaseResult]) -> plt.Figure:
     figure, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
-    for case in cases:
+    for index, case in enumerate(cases):
         times = np.sort(np.asarray(case.series["converge_s"], dtype=float))
         reached = times[np.isfinite(times)]
         fraction = np.arange(1, len(reached) + 1) / len(times)
-        ax.step(reached, fraction * 100.0, where="post", label=case.solver)
+        ax.step(reached, fraction * 100.0, where="post", label=case.solver, **_style(index))
     ax.set_xlabel("simulated time to converge (≤ 1 mm, ≤ 1 mrad) [s]")
     ax.set_ylabel("goals reached [%]")
     ax.set_title(f"{scenario}: cumulative success")
