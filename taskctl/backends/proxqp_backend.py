@@ -13,12 +13,15 @@ class ProxqpBackend(Backend):
 
     Args:
         eps_abs: absolute tolerance (the default 1e-5 of proxsuite is far too loose for IK QPs).
+        max_iter: iteration cap (proxsuite's default, 10,000, lets a badly conditioned level run for tens of
+            milliseconds; a capped solve reports failure and the HQP falls back).
     """
 
     name = "proxqp"
 
-    def __init__(self, eps_abs: float = 1e-9) -> None:
+    def __init__(self, eps_abs: float = 1e-9, max_iter: int = 1000) -> None:
         self.eps_abs = eps_abs
+        self.max_iter = max_iter
         self._qp: proxqp.dense.QP | None = None
         self._shape: tuple[int, int] | None = None
 
@@ -44,6 +47,7 @@ class ProxqpBackend(Backend):
         qp.settings.eps_abs = self.eps_abs
         qp.settings.eps_rel = 0.0
         qp.settings.verbose = False
+        qp.settings.max_iter = self.max_iter
         qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         qp.init(H, g, None, None, A, lower, upper, box_lo, box_hi)
         qp.solve()
