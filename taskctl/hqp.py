@@ -37,6 +37,10 @@ from taskctl.stack import Level, Stack
 from taskctl.task import Rows, State, Task
 
 _MIN_DAMPING = 1e-12
+_BOX_SLACK = 1e-5
+"""How far [rad/s] the cascade's result may stray outside the hard-limit box before the solve fails.
+The command is clamped into the box in any case; a regularised backend retry (daqp's proximal retry) can
+leave a few 1e-6 rad/s of excess on a level whose optimum lies on the box."""
 _NO_ROWS = np.zeros(0)
 _NO_ROWS.flags.writeable = False
 
@@ -115,7 +119,7 @@ class HQP(Solver):
         qdot = np.maximum(x, box_lo)  # within the backends' tolerance already
         np.minimum(qdot, box_hi, out=qdot)
         clamped = np.subtract(qdot, x)
-        if not np.abs(clamped, out=clamped).max() <= 1e-6:  # (also when x has NaN or ±inf entries)
+        if not np.abs(clamped, out=clamped).max() <= _BOX_SLACK:  # (also when x has NaN or ±inf entries)
             message = "no finite solution within the hard limits"
             return Solution.failed(n, self.name, message, _elapsed_us(start))
         reports = layout.reports(qdot, max(self.tolerance, 1e-7), times)

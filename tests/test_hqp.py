@@ -15,6 +15,7 @@ from qpsolvers.warnings import SparseConversionWarning
 from robots import baxter
 from taskctl import Limit, Rows, Stack, State, Status, Task
 from taskctl.backends import Backend
+from taskctl.controller import Controller
 from taskctl.hqp import HQP
 from tasks import standard_stack
 
@@ -371,3 +372,22 @@ def test_a_joint_beyond_its_limit_is_pushed_back_at_its_speed_limit() -> None:
     assert solution.ok, solution.message
     assert solution.qdot[0] == pytest.approx(-arm.v_max[0], abs=1e-9)
     assert np.all(np.abs(solution.qdot) <= arm.v_max + 1e-12)
+
+
+def test_a_level_optimum_on_the_box_after_a_regularised_retry_is_not_a_failure() -> None:
+    # Random-reach goal 151 (seed 0): the tracking level pins e1 at its speed limit and the posture level's
+    # QP, solved by daqp's proximal retry, strays ≈2e-6 rad/s outside the box; that used to fail every tick
+    # from there on (zero velocity held: the arm froze). The command is clamped into the box either way.
+    from benchmarks import scenarios
+
+    model = baxter.load("left")
+    scenario = scenarios.build("random-reach", model, scenarios.ScenarioOptions(reach_count=200))
+    stack = standard_stack(model)
+    controller = Controller(stack, HQP(stack), model)
+    stack.task("FramePose[left_gripper]").set_target(scenario.goals[151])
+    q = scenario.starts[151].copy()
+    for k in range(260):
+        step = controller.step(q, 0.01 * k)
+        assert np.all(step.qdot >= -model.v_max) and np.all(step.qdot <= model.v_max)
+        q = step.q_next
+    assert controller.failures == 0
