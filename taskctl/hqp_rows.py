@@ -169,36 +169,22 @@ class LevelRows:
     """One level's rows (views on the layout's buffers), each row with its task's weight.
 
     Attributes:
-        E, b, e_weight: equality rows ``E·qdot = b``; ``unit_weights``: every e_weight is 1.
+        E, b, e_weight: equality rows ``E·qdot = b``.
         C, lower, upper, c_weight: inequality rows ``lower ≤ C·qdot ≤ upper`` (±inf for a free side).
         joint_c: the inequality rows are one joint-space task (``C = I``): they can be folded into the box.
-        joint_e: every equality row is in a joint-space task (``A = I``): then ``Eᵀ W E = w_total·I`` and
-            ``Eᵀ W b = S·b``, with ``w_total`` the sum of those tasks' weights and ``S = [w_1·I … w_k·I]``.
     """
 
     def __init__(self, layout: RowLayout, eq: slice, ineq: slice, slots: list[_Slot]) -> None:
         self.E, self.b, self.e_weight = layout.E[eq], layout.b[eq], layout.e_weight[eq]
         self.C, self.lower, self.upper = layout.C[ineq], layout.lower[ineq], layout.upper[ineq]
         self.c_weight = layout.c_weight[ineq]
-        self.unit_weights = all_true(self.e_weight == 1.0)
         c_blocks = [slot.C for slot in slots if slot.m_in]
         self._c_block = c_blocks[0] if len(c_blocks) == 1 else None
-        self._e_blocks = [slot.E for slot in slots if slot.m_eq]
-        n = layout.n
-        weights = [slot.weight for slot in slots if slot.m_eq]
-        self.w_total = float(sum(weights))
-        joint_shaped = all(b is not None and b.dest.shape == (n, n) for b in self._e_blocks)
-        self.S = np.hstack([w * np.eye(n) for w in weights]) if weights and joint_shaped else None
 
     @property
     def joint_c(self) -> bool:
-        """See the class docstring (from the blocks' current contents)."""
+        """See the class docstring (from the block's current contents)."""
         return self._c_block is not None and self._c_block.identity
-
-    @property
-    def joint_e(self) -> bool:
-        """See the class docstring (from the blocks' current contents)."""
-        return self.S is not None and all(block.identity for block in self._e_blocks)
 
 
 class RowLayout:
@@ -221,18 +207,20 @@ class RowLayout:
         n_eq = sum(map(sum, counts))
         n_in = sum(r.m for level_rows in rows for r in level_rows) - n_eq
         self.n = n
-        self._shape = (n_eq, n_in)
+        self.n_eq, self.n_in = n_eq, n_in
         # Every row lives in one buffer (copied once for the reports); E, b and C lead, so that one sum checks
         # that all of them are finite.
-        self._buffer = np.zeros(n_eq * (n + 1) + n_in * (n + 2))
-        self._numbers = self._buffer[: n_eq * (n + 1) + n_in * n]
-        self.E, self.b, self.C, self.lower, self.upper = self._views(self._buffer)
-        self.e_weight, self.c_weight = np.zeros(n_eq), np.zeros(n_in)
+        self.buffer = np.zeros(n_eq * (n + 1) + n_in * (n + 2))
+        self._numbers = self.buffer[: n_eq * (n + 1) + n_in * n]
+        self.E, self.b, self.C, self.lower, self.upper = self._views(self.buffer)
+        self.weights = np.zeros(n_eq + n_in)
+        self.e_weight, self.c_weight = self.weights[:n_eq], self.weights[n_eq:]
         self.slots: list[list[_Slot]] = []
         self.levels: list[LevelRows] = []
         e = c = 0
         eq_starts: list[tuple[int, int]] = []
         in_starts: list[tuple[int, int]] = []
+        ranges: list[int] = []
         for k, (level, level_rows, level_counts) in enumerate(zip(levels, rows, counts, strict=True)):
             slots = []
             for (task, weight), task_rows, m_eq in zip(level.tasks, level_rows, level_counts, strict=True):
@@ -243,6 +231,9 @@ class RowLayout:
             in_starts += [(k, c0)] if c > c0 else []
             self.slots.append(slots)
             self.levels.append(LevelRows(self, slice(e0, e), slice(c0, c), slots))
+            ranges += [e0, e, c0, c]
+        self.table = np.array(ranges, dtype=np.int64).reshape(len(self.levels), 4)
+        """Each level's rows: ``e0, e1, c0, c1`` (equality rows e0:e1, inequality rows c0:c1)."""
         self._eq_levels, self._eq_starts = _unzip(eq_starts)
         self._in_levels, self._in_starts = _unzip(in_starts)
         self._eq_sums = _level_sums(self.e_weight, self._eq_starts)
@@ -307,7 +298,7 @@ class RowLayout:
 
     def _views(self, buffer: np.ndarray) -> tuple[np.ndarray, ...]:
         """``(E, b, C, lower, upper)`` on a buffer of this layout's size."""
-        (n_eq, n_in), n = self._shape, self.n
+        n_eq, n_in, n = self.n_eq, self.n_in, self.n
         e_end = n_eq * (n + 1)
         c_end = e_end + n_in * n
         E, b = buffer[: n_eq * n].reshape(n_eq, n), buffer[n_eq * n : e_end]
@@ -318,7 +309,7 @@ class RowLayout:
         """Per level at ``qdot``: the weighted squared residual (the slack of each row), the largest slack and
         the number of inequality rows within ``tol`` of a bound, evaluated at the first access to any of them
         (from copies of this tick's rows)."""
-        values = _ReportValues(self, self._buffer.copy(), qdot.copy(), tol)
+        values = _ReportValues(self, self.buffer.copy(), qdot.copy(), tol)
         return [LazyLevelReport(values, k, time_us) for k, time_us in enumerate(times)]
 
     def evaluate(self, buffer: np.ndarray, qdot: np.ndarray, tol: float) -> list[tuple[float, float, int]]:

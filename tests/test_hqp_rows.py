@@ -59,7 +59,7 @@ def test_rows_go_to_their_level_and_kind_with_their_weights() -> None:
     stack = Stack([[box], [(eq, 2.0), (mixed, 3.0)]])
     layout = fresh(stack, 3)
     top, low = layout.levels
-    assert top.E.shape == (0, 3) and top.joint_c and not top.joint_e
+    assert top.E.shape == (0, 3) and top.joint_c
     np.testing.assert_array_equal(top.C, np.eye(3))
     np.testing.assert_array_equal(low.E, np.vstack([J, J[:1]]))  # the mixed task's equality row follows
     np.testing.assert_array_equal(low.b, [1.0, 2.0, 0.5])
@@ -67,20 +67,9 @@ def test_rows_go_to_their_level_and_kind_with_their_weights() -> None:
     np.testing.assert_array_equal(low.C, J[1:])
     np.testing.assert_array_equal(low.lower, [-np.inf])
     np.testing.assert_array_equal(low.c_weight, [3.0])
-    assert not low.joint_c and not low.unit_weights
-
-
-def test_joint_space_equality_levels_sum_their_weights() -> None:
-    posture = Given(Rows.equality(np.eye(3), np.array([1.0, 2.0, 3.0])), "posture")
-    rest = Given(Rows.equality(np.eye(3), np.zeros(3)), "rest")
-    stack = Stack([[posture, (rest, 0.5)]])
-    layout = fresh(stack, 3)
-    level = layout.levels[0]
-    assert level.joint_e and level.w_total == 1.5
-    np.testing.assert_allclose(level.S.dot(level.b), level.E.T.dot(level.e_weight * level.b))
-    posture.current = Rows.equality(2.0 * np.eye(3), np.zeros(3))  # no longer the identity
-    assert layout.fill(stack.levels, rows_of(stack))
-    assert not layout.levels[0].joint_e
+    assert not low.joint_c
+    np.testing.assert_array_equal(layout.table, [[0, 0, 0, 3], [0, 3, 3, 4]])  # e0, e1, c0, c1 per level
+    np.testing.assert_array_equal(layout.weights, np.concatenate([layout.e_weight, layout.c_weight]))
 
 
 def test_a_layout_refuses_rows_of_another_shape_kind_or_task() -> None:
@@ -113,7 +102,6 @@ def test_a_read_only_matrix_is_copied_once_a_writeable_one_every_time() -> None:
     assert layout.fill(stack.levels, rows_of(stack))
     np.testing.assert_array_equal(layout.levels[0].E, 7.0)
     np.testing.assert_array_equal(layout.levels[1].E, writeable)
-    assert not layout.levels[1].joint_e
 
 
 @pytest.mark.parametrize(

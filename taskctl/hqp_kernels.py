@@ -1,0 +1,447 @@
+"""The HQP cascade's numerics, compiled (numba): one level's closed-form step and what it fixes.
+
+The cascade's state lives in a :class:`Workspace` (one float and one int array, laid out once per row
+layout, so that a tick allocates nothing): the current solution ``x`` [rad/s], the box ``[lo, hi]``
+(narrowed by fixed joint-space rows), the null-space basis ``Z`` (its first ``r`` columns; the identity
+while ``identity`` is set) of every fixed equality row, the fixed inequality rows ``G_lo ≤ G·x ≤ G_hi``
+(the first ``g`` rows), and the last level's normal equations ``H·dz = grad`` for the QP path.
+
+A level's rows are read from the row layout's buffer (``E | b | C | lower | upper``, see
+:mod:`taskctl.hqp_rows`) through its row ranges in ``table`` (``e0, e1, c0, c1`` per level).
+The matrices are small (n ≤ a few dozen), so everything is plain loops: no BLAS or LAPACK call overhead.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+SOLVED = 0
+"""The level's closed-form step was taken (or there was nothing left to move) and fixed."""
+NEEDS_QP = 1
+"""The level needs its QP: ``H``, ``grad`` hold its normal equations in the null-space coordinates."""
+
+# The int array: the sizes (fixed per layout: joints, equality rows, inequality rows, most equality rows of
+# one level), then the cascade's counters (free directions r, fixed inequality rows g, Z is the identity).
+N_JOINTS, N_EQUALITY, N_INEQUALITY, LEVEL_EQUALITY, FREE, FIXED, IDENTITY = range(7)
+INT_SIZE = 7
+
+
+def workspace_size(n: int, n_in: int, m_eq: int) -> int:
+    """Length of the float array for n joints, n_in inequality rows, at most m_eq equality rows a level."""
+    return 6 * n + 5 * n * n + n_in * (n + 2) + 2 * n * m_eq
+
+
+@njit(cache=True)
+def views(ws: np.ndarray, wi: np.ndarray) -> tuple:
+    """``(x, lo, hi, grad, dz, candidate, Z, Z_next, H, L, Q, G, G_lo, G_hi, Ez, A)`` on the float array.
+
+    ``L`` is the Cholesky factor's scratch, ``Q`` and ``A`` the QR's, ``Ez`` a level's equality rows in
+    the null-space coordinates, ``candidate`` a closed-form step's result."""
+    n, n_in, m = wi[N_JOINTS], wi[N_INEQUALITY], wi[LEVEL_EQUALITY]
+    vectors = ws[: 6 * n].reshape(6, n)
+    at = 6 * n
+    squares = ws[at : at + 5 * n * n].reshape(5, n, n)
+    at += 5 * n * n
+    G = ws[at : at + n_in * n].reshape(n_in, n)
+    at += n_in * n
+    G_lo, G_hi = ws[at : at + n_in], ws[at + n_in : at + 2 * n_in]
+    at += 2 * n_in
+    Ez = ws[at : at + m * n].reshape(m, n)
+    at += m * n
+    A = ws[at : at + n * m].reshape(n, m)
+    return (
+        vectors[0], vectors[1], vectors[2], vectors[3], vectors[4], vectors[5],
+        squares[0], squares[1], squares[2], squares[3], squares[4],
+        G, G_lo, G_hi, Ez, A,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def level_rows(rows: np.ndarray, weights: np.ndarray, table: np.ndarray, k: int, wi: np.ndarray) -> tuple:
+    """``(E, b, e_weight, C, lower, upper, c_weight)`` of level ``k`` (views on the layout's buffers)."""
+    n, n_eq, n_in = wi[N_JOINTS], wi[N_EQUALITY], wi[N_INEQUALITY]
+    e0, e1, c0, c1 = table[k, 0], table[k, 1], table[k, 2], table[k, 3]
+    E = rows[: n_eq * n].reshape(n_eq, n)[e0:e1]
+    b = rows[n_eq * n : n_eq * (n + 1)][e0:e1]
+    at = n_eq * (n + 1)
+    C = rows[at : at + n_in * n].reshape(n_in, n)[c0:c1]
+    at += n_in * n
+    lower, upper = rows[at : at + n_in][c0:c1], rows[at + n_in : at + 2 * n_in][c0:c1]
+    return E, b, weights[:n_eq][e0:e1], C, lower, upper, weights[n_eq:][c0:c1]
+
+
+@njit(cache=True)
+def begin(ws: np.ndarray, wi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray) -> bool:
+    """Start a cascade in the box: ``x`` = the point of the box nearest to 0 (the QPs' bounds, widened to
+    contain x, keep it then), nothing fixed yet. False when a bound is NaN or ``box_lo > box_hi``."""
+    x, lo, hi = views(ws, wi)[:3]
+    for i in range(x.shape[0]):
+        if not box_lo[i] <= box_hi[i]:
+            return False
+        lo[i], hi[i] = box_lo[i], box_hi[i]
+        x[i] = min(max(box_lo[i], 0.0), box_hi[i])
+    wi[FREE], wi[FIXED], wi[IDENTITY] = wi[N_JOINTS], 0, 1
+    return True
+
+
+@njit(cache=True)
+def finish(ws: np.ndarray, wi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, out: np.ndarray) -> float:
+    """``out`` = ``x`` clamped into the box; returns the largest clamp [rad/s] (inf when x is not finite)."""
+    x = views(ws, wi)[0]
+    worst = 0.0
+    for i in range(x.shape[0]):
+        if not np.isfinite(x[i]):
+            out[i] = 0.0
+            worst = np.inf
+            continue
+        out[i] = min(max(x[i], box_lo[i]), box_hi[i])
+        worst = max(worst, abs(out[i] - x[i]))
+    return worst
+
+
+@njit(cache=True)
+def solve_level(
+    rows: np.ndarray,
+    weights: np.ndarray,
+    table: np.ndarray,
+    k: int,
+    damping: float,
+    joint_c: bool,
+    closed_form: bool,
+    fix: bool,
+    tol: float,
+    rank_tol: float,
+    ws: np.ndarray,
+    wi: np.ndarray,
+) -> int:
+    """Take level ``k``'s closed-form step when it is optimal, and fix the level (if ``fix``): ``SOLVED``;
+    else leave its normal equations in ``H``, ``grad`` and return ``NEEDS_QP``.
+
+    The closed-form step minimises ``½ Σ w‖E·x − b‖² + ½ λ‖x‖²`` over ``x + Z·dz`` (Cholesky), ignoring
+    the level's inequality rows; it is optimal when the result satisfies them, the box and the fixed rows
+    (within ``tol``). A level of one joint-space inequality task (``joint_c``) while only the box is fixed
+    is solved joint by joint instead (see :func:`_joint_level`)."""
+    x, lo, hi, grad, dz, candidate, Z, Z_next, H, L, Q, G, G_lo, G_hi, Ez, A = views(ws, wi)
+    r, identity = wi[FREE], wi[IDENTITY] == 1
+    if r == 0:
+        return SOLVED
+    E, b, ew, C, lower, upper, cw = level_rows(rows, weights, table, k, wi)
+    if closed_form and identity and wi[FIXED] == 0 and E.shape[0] == 0 and joint_c:
+        _joint_level(x, lo, hi, lower, upper, cw[0], damping, fix)
+        return SOLVED
+    _project(E, Z, r, identity, Ez)
+    ok = _normal_equations(E, b, ew, Ez, x, Z, r, identity, damping, H, grad)
+    if ok and closed_form:
+        ok = _cholesky_solve(H[:r, :r], L[:r, :r], grad[:r], dz[:r])
+    if not (ok and closed_form):
+        return NEEDS_QP
+    _moved(x, Z, dz, r, identity, candidate)
+    if not _feasible(candidate, lo, hi, G[: wi[FIXED]], G_lo, G_hi, C, lower, upper, tol):
+        return NEEDS_QP
+    x[:] = candidate
+    if fix:
+        _fix(E, Ez, C, lower, upper, joint_c, rank_tol, x, lo, hi, Z, Z_next, Q, G, G_lo, G_hi, A, wi)
+    return SOLVED
+
+
+@njit(cache=True)
+def fix_level(
+    rows: np.ndarray,
+    weights: np.ndarray,
+    table: np.ndarray,
+    k: int,
+    joint_c: bool,
+    rank_tol: float,
+    ws: np.ndarray,
+    wi: np.ndarray,
+) -> None:
+    """Fix level ``k`` at the current ``x`` after its QP (see :func:`_fix`)."""
+    x, lo, hi, _, _, _, Z, Z_next, _, _, Q, G, G_lo, G_hi, Ez, A = views(ws, wi)
+    E, _, _, C, lower, upper, _ = level_rows(rows, weights, table, k, wi)
+    _project(E, Z, wi[FREE], wi[IDENTITY] == 1, Ez)
+    _fix(E, Ez, C, lower, upper, joint_c, rank_tol, x, lo, hi, Z, Z_next, Q, G, G_lo, G_hi, A, wi)
+
+
+@njit(cache=True)
+def _fix(
+    E: np.ndarray,
+    Ez: np.ndarray,
+    C: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    joint_c: bool,
+    rank_tol: float,
+    x: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    Z: np.ndarray,
+    Z_next: np.ndarray,
+    Q: np.ndarray,
+    G: np.ndarray,
+    G_lo: np.ndarray,
+    G_hi: np.ndarray,
+    A: np.ndarray,
+    wi: np.ndarray,
+) -> None:
+    """Keep a level's inequality rows, relaxed to contain what they reached at ``x`` (no row may get
+    worse; joint-space rows narrow the box), and its equality rows' values: restrict ``Z`` to the null
+    space of ``Ez = E·Z`` (directions whose QR pivot is below ``rank_tol`` times the largest, or 1, are
+    free)."""
+    n = x.shape[0]
+    if joint_c:
+        for i in range(n):
+            lo[i] = max(lo[i], min(lower[i], x[i]))
+            hi[i] = min(hi[i], max(upper[i], x[i]))
+    else:
+        g = wi[FIXED]
+        for i in range(C.shape[0]):
+            value = 0.0
+            for j in range(n):
+                G[g + i, j] = C[i, j]
+                value += C[i, j] * x[j]
+            G_lo[g + i], G_hi[g + i] = min(lower[i], value), max(upper[i], value)
+        wi[FIXED] = g + C.shape[0]
+    if E.shape[0] and wi[FREE]:
+        _restrict_null_space(Ez[: E.shape[0]], Z, Z_next, Q, A, rank_tol, wi)
+
+
+@njit(cache=True)
+def _joint_level(
+    x: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    weight: float,
+    damping: float,
+    fix: bool,
+) -> None:
+    """``x = argmin w·dist(x, [lower, upper])² + λ·x²`` joint by joint: ``w/(w + λ)`` of the point of
+    ``[lower, upper]`` nearest to 0, clamped into the box (the objective is convex in each joint); the box
+    then narrows to ``[lower, upper]`` widened to contain x (if ``fix``)."""
+    shrink = weight / (weight + damping)
+    for i in range(x.shape[0]):
+        value = min(max(lower[i], 0.0), upper[i]) * shrink
+        x[i] = min(max(value, lo[i]), hi[i])
+        if fix:
+            lo[i] = max(lo[i], min(lower[i], x[i]))
+            hi[i] = min(hi[i], max(upper[i], x[i]))
+
+
+@njit(cache=True)
+def _normal_equations(
+    E: np.ndarray,
+    b: np.ndarray,
+    ew: np.ndarray,
+    Ez: np.ndarray,
+    x: np.ndarray,
+    Z: np.ndarray,
+    r: int,
+    identity: bool,
+    damping: float,
+    H: np.ndarray,
+    grad: np.ndarray,
+) -> bool:
+    """``H = Ezᵀ W Ez + λI`` and ``grad = Ezᵀ W (b − E·x) − λ Zᵀx`` in the null-space coordinates
+    (``Ez = E·Z``, already projected); False when a value is not finite."""
+    n, m = x.shape[0], E.shape[0]
+    for i in range(r):  # −λ Zᵀx
+        grad[i] = -damping * (x[i] if identity else _column_dot(Z, i, x))
+    for row in range(m):
+        residual = b[row]
+        for j in range(n):
+            residual -= E[row, j] * x[j]
+        residual *= ew[row]
+        for i in range(r):
+            grad[i] += Ez[row, i] * residual
+    for i in range(r):
+        for j in range(i + 1):
+            value = 0.0
+            for row in range(m):
+                value += ew[row] * Ez[row, i] * Ez[row, j]
+            H[i, j] = H[j, i] = value
+        H[i, i] += damping
+    total = 0.0
+    for i in range(r):
+        total += grad[i] + H[i, i]
+    return np.isfinite(total)
+
+
+@njit(cache=True)
+def _project(E: np.ndarray, Z: np.ndarray, r: int, identity: bool, out: np.ndarray) -> None:
+    """``out[:m, :r] = E·Z[:, :r]`` (``E`` itself when Z is the identity)."""
+    m, n = E.shape
+    for row in range(m):
+        for i in range(r):
+            if identity:
+                out[row, i] = E[row, i]
+                continue
+            value = 0.0
+            for j in range(n):
+                value += E[row, j] * Z[j, i]
+            out[row, i] = value
+
+
+@njit(cache=True)
+def _column_dot(Z: np.ndarray, column: int, v: np.ndarray) -> float:
+    value = 0.0
+    for j in range(v.shape[0]):
+        value += Z[j, column] * v[j]
+    return value
+
+
+@njit(cache=True)
+def _cholesky_solve(H: np.ndarray, L: np.ndarray, rhs: np.ndarray, out: np.ndarray) -> bool:
+    """``out = H⁻¹·rhs`` for a symmetric positive definite ``H`` (lower factor in ``L``); False when H is
+    not positive definite (or has NaN entries)."""
+    r = H.shape[0]
+    for j in range(r):
+        pivot = H[j, j]
+        for p in range(j):
+            pivot -= L[j, p] * L[j, p]
+        if not pivot > 0.0:
+            return False
+        L[j, j] = np.sqrt(pivot)
+        for i in range(j + 1, r):
+            value = H[i, j]
+            for p in range(j):
+                value -= L[i, p] * L[j, p]
+            L[i, j] = value / L[j, j]
+    for i in range(r):  # L·y = rhs
+        value = rhs[i]
+        for p in range(i):
+            value -= L[i, p] * out[p]
+        out[i] = value / L[i, i]
+    for i in range(r - 1, -1, -1):  # Lᵀ·out = y
+        value = out[i]
+        for p in range(i + 1, r):
+            value -= L[p, i] * out[p]
+        out[i] = value / L[i, i]
+    return True
+
+
+@njit(cache=True)
+def _moved(x: np.ndarray, Z: np.ndarray, dz: np.ndarray, r: int, identity: bool, out: np.ndarray) -> None:
+    """``out = x + Z·dz``."""
+    for j in range(x.shape[0]):
+        if identity:
+            out[j] = x[j] + dz[j]
+            continue
+        value = x[j]
+        for i in range(r):
+            value += Z[j, i] * dz[i]
+        out[j] = value
+
+
+@njit(cache=True)
+def _feasible(
+    x: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    G: np.ndarray,
+    G_lo: np.ndarray,
+    G_hi: np.ndarray,
+    C: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    tol: float,
+) -> bool:
+    """True when ``x`` lies in the box and satisfies the fixed rows ``G`` and the level rows ``C`` (± tol)."""
+    for i in range(x.shape[0]):
+        if not (lo[i] - tol <= x[i] <= hi[i] + tol):
+            return False
+    return _rows_hold(G, G_lo, G_hi, x, tol) and _rows_hold(C, lower, upper, x, tol)
+
+
+@njit(cache=True)
+def _rows_hold(M: np.ndarray, lower: np.ndarray, upper: np.ndarray, x: np.ndarray, tol: float) -> bool:
+    """``lower − tol ≤ M·x ≤ upper + tol`` row by row."""
+    for i in range(M.shape[0]):
+        value = 0.0
+        for j in range(x.shape[0]):
+            value += M[i, j] * x[j]
+        if not (lower[i] - tol <= value <= upper[i] + tol):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _restrict_null_space(
+    Ez: np.ndarray,
+    Z: np.ndarray,
+    Z_next: np.ndarray,
+    Q: np.ndarray,
+    A: np.ndarray,
+    rank_tol: float,
+    wi: np.ndarray,
+) -> None:
+    """``Z ← Z·N`` with ``N`` an orthonormal basis of the null space of ``Ez`` (m×r): QR with column
+    pivoting of ``Ezᵀ`` (``Ezᵀ·P = Q·R``), whose columns of Q beyond the rank span the null space."""
+    m, r, identity = Ez.shape[0], wi[FREE], wi[IDENTITY] == 1
+    for i in range(r):
+        for row in range(m):
+            A[i, row] = Ez[row, i]
+    rank = _householder_rank(A[:r, :m], Q[:r, :r], rank_tol)
+    free = r - rank
+    for j in range(Z.shape[0]):
+        for c in range(free):
+            if identity:
+                Z_next[j, c] = Q[j, rank + c]
+                continue
+            value = 0.0
+            for i in range(r):
+                value += Z[j, i] * Q[i, rank + c]
+            Z_next[j, c] = value
+    Z[:, :free] = Z_next[:, :free]
+    wi[FREE], wi[IDENTITY] = free, 0
+
+
+@njit(cache=True)
+def _householder_rank(A: np.ndarray, Q: np.ndarray, rank_tol: float) -> int:
+    """Householder QR with column pivoting of ``A`` (r×m, overwritten): returns the rank and leaves the
+    orthogonal factor in ``Q`` (r×r). A pivot ``|R_kk|`` at or below ``rank_tol·max(|R_00|, 1)`` ends it."""
+    r, m = A.shape
+    Q[:, :] = 0.0
+    for i in range(r):
+        Q[i, i] = 1.0
+    threshold = 0.0
+    rank = 0
+    for k in range(min(r, m)):
+        best, pivot = -1.0, k
+        for j in range(k, m):
+            norm2 = 0.0
+            for i in range(k, r):
+                norm2 += A[i, j] * A[i, j]
+            if norm2 > best:
+                best, pivot = norm2, j
+        norm = np.sqrt(best)
+        if k == 0:
+            threshold = rank_tol * max(norm, 1.0)
+        if not norm > threshold:
+            break
+        if pivot != k:
+            for i in range(r):
+                A[i, k], A[i, pivot] = A[i, pivot], A[i, k]
+        alpha = -norm if A[k, k] >= 0.0 else norm
+        head = A[k, k] - alpha  # v = (head, A[k+1:, k]), ‖v‖² = 2·norm·(norm + |A[k, k]|)
+        beta = 1.0 / (norm * (norm + abs(A[k, k])))
+        for j in range(k + 1, m):  # A ← (I − β v vᵀ) A
+            s = head * A[k, j]
+            for i in range(k + 1, r):
+                s += A[i, k] * A[i, j]
+            s *= beta
+            A[k, j] -= s * head
+            for i in range(k + 1, r):
+                A[i, j] -= s * A[i, k]
+        for i in range(r):  # Q ← Q (I − β v vᵀ)
+            s = Q[i, k] * head
+            for p in range(k + 1, r):
+                s += Q[i, p] * A[p, k]
+            s *= beta
+            Q[i, k] -= s * head
+            for p in range(k + 1, r):
+                Q[i, p] -= s * A[p, k]
+        A[k, k] = alpha
+        rank += 1
+    return rank
