@@ -32,10 +32,23 @@ def test_converges_below_a_millimetre_and_a_milliradian_at_rest(name: str) -> No
     assert result.position_error.max() < 5e-3 and result.orientation_error.max() < 5e-3
 
 
-def test_jacobian_transpose_moves_and_keeps_converging_at_rest() -> None:
-    # The error-norm gain makes the error decay like 1/t near the target, so with the 2020 gains it does not
-    # reach 1 mm in seconds (measured: 12 mm after 3 s of rest, 2 mm after 30 s): check it follows, settles.
-    result = closed_loop(_registry("jtranspose"), rest=3.0)
+def test_jacobian_transpose_converges_below_a_millimetre_and_a_milliradian_at_rest() -> None:
+    # Buss's step shrinks the error by a fixed factor per tick once the target stops (measured: below 1 mm and
+    # 1 mrad 2.7 s after the stop, at most 0.13 mm / 0.17 mrad over the last second); while the target moves
+    # it lags by up to 17 mm / 24 mrad (no feed-forward).
+    result = closed_loop(_registry("jtranspose"), rest=5.0)
+    assert result.failures == 0
+    assert result.velocity_excess <= 1e-12 and result.bound_excess <= 1e-12
+    last_second = slice(-100, None)
+    assert result.position_error[last_second].max() < 1e-3
+    assert result.orientation_error[last_second].max() < 1e-3
+    assert result.target_travel > 0.2 and result.position_error.max() < 0.1 * result.target_travel
+
+
+def test_2020_jacobian_transpose_law_moves_and_keeps_converging_at_rest() -> None:
+    # The 2020 error-norm gain makes the error decay like 1/t near the target, so it does not reach 1 mm in
+    # seconds (measured: 12 mm after 3 s of rest, 2 mm after 30 s): check it follows, settles.
+    result = closed_loop(lambda stack: solvers.make("jtranspose", stack, gain="norm"), rest=3.0)
     assert result.failures == 0
     assert result.velocity_excess <= 1e-12 and result.bound_excess <= 1e-12
     stop = 200  # end of the motion
@@ -43,6 +56,7 @@ def test_jacobian_transpose_moves_and_keeps_converging_at_rest() -> None:
     assert result.position_error[-1] < 0.7 * result.position_error[stop]
     assert result.orientation_error[-1] < 0.7 * result.orientation_error[stop]
     assert np.all(np.diff(result.position_error[stop + 50 :]) <= 1e-9)
+    assert result.position_error[-1] > 5e-3  # the slow tail Buss's step removes
 
 
 class FailsAfter:
@@ -109,6 +123,8 @@ SOFAR_FIXED = {
     "jtranspose": {"onset": 11.4, "onset_rot": 0.010, "steady_max": 10.9, "steady_rms": 10.8, "rest": 1.4},
     "analytic6": {"onset": 5.1, "onset_rot": 0.0034, "rest": 1.2},
 }
+#: The 2020 constants of the solvers that have others by default.
+SOFAR_OPTIONS = {"icat-ik1-minvel": {"regularization": solvers.SOFAR_2020}, "jtranspose": {"gain": "norm"}}
 
 
 @pytest.mark.parametrize("name", sorted(SOFAR_FIXED))
@@ -118,8 +134,7 @@ def test_recorded_half_circle_reproduces_the_2020_reference_numbers(name: str, s
     stack = standard_stack(model, q_posture=q0)
     model.update(q0)
     source = SofarMat.from_dir(shared_data / "sofar", model.frame_pose(FRAME))
-    options = {"regularization": solvers.SOFAR_2020} if name.startswith("icat") else {}
-    result = track(solvers.make(name, stack, **options), stack, model, source, q0)
+    result = track(solvers.make(name, stack, **SOFAR_OPTIONS.get(name, {})), stack, model, source, q0)
     t = np.arange(len(result.position_error)) * 0.01
     onset, steady = (t >= 1.0) & (t < 1.5), (t >= 1.5) & (t <= 4.95)
     measured = {

@@ -60,7 +60,7 @@ _ENTRIES: dict[str, Entry] = {
         for opt in ("minvel", "posture")
     },
     "analytic6": Entry("damped inverse of the 6x6 Jacobian with the elbow roll e0 locked", Analytic6Dof),
-    "jtranspose": Entry("Jacobian transpose with error-norm gains (Buss)", JacobianTranspose),
+    "jtranspose": Entry("Jacobian transpose, Buss's optimal step (or 2020 norm gains)", JacobianTranspose),
     "weighter": Entry(f"fallback chain, first valid of {', '.join(DEFAULT_CHAIN)}", _weighter),
 }
 
