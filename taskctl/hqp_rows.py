@@ -232,6 +232,8 @@ class RowLayout:
             self.slots.append(slots)
             self.levels.append(LevelRows(self, slice(e0, e), slice(c0, c), slots))
             ranges += [e0, e, c0, c]
+        self._entries = [list(level.tasks) for level in levels]  # (task, weight) pairs, as laid out
+        self._flat = [slot for slots in self.slots for slot in slots]
         self.table = np.array(ranges, dtype=np.int64).reshape(len(self.levels), 4)
         """Each level's rows: ``e0, e1, c0, c1`` (equality rows e0:e1, inequality rows c0:c1)."""
         self._eq_levels, self._eq_starts = _unzip(eq_starts)
@@ -268,19 +270,16 @@ class RowLayout:
         (:meth:`Task.write_rows`) or by copying its ``rows``. False when the stack's tasks, or their rows'
         shapes or kinds, are not this layout's: then ``called`` holds, task by task up to the misfit, the rows
         that ``rows`` returned (None where the fast path wrote them), for deriving a new layout."""
-        if len(levels) != len(self.slots):
+        if [level.tasks for level in levels] != self._entries:
             return False
-        for level, slots in zip(levels, self.slots, strict=True):
-            if len(slots) != len(level.tasks):
+        for slot in self._flat:
+            if slot.write(state):
+                called.append(None)
+                continue
+            rows = slot.task.rows(state)
+            called.append(rows)
+            if not slot.put(slot.task, slot.weight, rows):
                 return False
-            for slot, (task, weight) in zip(slots, level.tasks, strict=True):
-                if task is slot.task and weight == slot.weight and slot.write(state):
-                    called.append(None)
-                    continue
-                rows = task.rows(state)
-                called.append(rows)
-                if not slot.put(task, weight, rows):
-                    return False
         return True
 
     def valid(self) -> bool:
