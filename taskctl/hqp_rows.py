@@ -232,7 +232,7 @@ class RowLayout:
             self.slots.append(slots)
             self.levels.append(LevelRows(self, slice(e0, e), slice(c0, c), slots))
             ranges += [e0, e, c0, c]
-        self._entries = [list(level.tasks) for level in levels]  # (task, weight) pairs, as laid out
+        self._entries = [level.tasks for level in levels]  # the levels' (task, weight) pairs, as laid out
         self._flat = [slot for slots in self.slots for slot in slots]
         self.table = np.array(ranges, dtype=np.int64).reshape(len(self.levels), 4)
         """Each level's rows: ``e0, e1, c0, c1`` (equality rows e0:e1, inequality rows c0:c1)."""
@@ -270,7 +270,10 @@ class RowLayout:
         (:meth:`Task.write_rows`) or by copying its ``rows``. False when the stack's tasks, or their rows'
         shapes or kinds, are not this layout's: then ``called`` holds, task by task up to the misfit, the rows
         that ``rows`` returned (None where the fast path wrote them), for deriving a new layout."""
-        if [level.tasks for level in levels] != self._entries:
+        entries = self._entries
+        if len(levels) != len(entries) or any(
+            lv.tasks is not e for lv, e in zip(levels, entries, strict=True)
+        ):
             return False
         for slot in self._flat:
             if slot.write(state):

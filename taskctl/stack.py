@@ -17,11 +17,12 @@ class Level:
     """One priority level: weighted tasks summed together, with Tikhonov damping on qdot.
 
     Attributes:
-        tasks: ``(task, weight)`` pairs; weights are positive and multiply the task's squared residual.
+        tasks: ``(task, weight)`` pairs (a tuple: a level is changed by giving it new pairs, which solvers
+            notice); weights are positive and multiply the task's squared residual.
         damping: weight of ``‖qdot‖²`` added to the level's objective (singularity robustness) [(rad/s)⁻²].
     """
 
-    tasks: list[tuple[Task, float]]
+    tasks: tuple[tuple[Task, float], ...]
     damping: float = 1e-6
 
     def rows(self, state: State) -> list[tuple[Rows, float]]:
@@ -58,7 +59,7 @@ class Stack:
             raise ValueError(f"{len(dampings)} damping values for {len(levels)} levels")
         if any(not np.isfinite(d) or d < 0 for d in dampings):
             raise ValueError(f"damping must be finite and non-negative, got {dampings}")
-        self.levels = [Level([_entry(e) for e in lvl], d) for lvl, d in zip(levels, dampings, strict=True)]
+        self.levels = [Level(tuple(map(_entry, lvl)), d) for lvl, d in zip(levels, dampings, strict=True)]
         if any(not lvl.tasks for lvl in self.levels):
             raise ValueError("every level needs at least one task")
         self.limits = list(limits)

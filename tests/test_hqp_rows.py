@@ -89,6 +89,19 @@ def test_a_layout_refuses_rows_of_another_shape_kind_or_task() -> None:
     assert not fresh(other, 2).fill(stack.levels, rows_of(stack))
 
 
+def test_a_level_given_new_pairs_is_laid_out_anew() -> None:
+    old = FastGiven(Rows.equality(np.eye(2), np.zeros(2)), "t")
+    stack = Stack([[old]])
+    layout = fresh(stack, 2)
+    called: list[Rows | None] = []
+    assert layout.update(stack.levels, None, called) and called == [None]  # the fast path wrote them
+    new = FastGiven(Rows.equality(np.eye(2), np.ones(2)), "t")
+    stack.levels[0].tasks = ((new, 1.0),)  # the same shapes and kind, another task
+    assert not layout.update(stack.levels, None, [])
+    stack.levels[0].tasks = ((old, 2.0),)  # the same task, another weight
+    assert not layout.update(stack.levels, None, [])
+
+
 def test_a_read_only_matrix_is_copied_once_a_writeable_one_every_time() -> None:
     frozen = np.eye(2)
     frozen.flags.writeable = False
