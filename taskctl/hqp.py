@@ -138,7 +138,7 @@ class HQP(Solver):
         if status == kernels.SOLVED:
             return 0
         for used, backend in enumerate(self._backends[k]):
-            if work.qp_level(rows, backend, self.tolerance):
+            if work.qp_level(layout, k, backend, self.tolerance):
                 if fix:
                     kernels.fix_level(*args, joint_c, self.rank_tolerance, work.floats, work.ints)
                 return used
@@ -179,64 +179,40 @@ def _called_or_rows(called: Rows | None, task: Task, state: State) -> Rows:
 
 
 class _Workspace:
-    """The cascade's state for one row layout (see :mod:`taskctl.hqp_kernels`), with named views for the QP
-    path: ``x``, the box ``lo``/``hi``, ``Z`` (first ``r`` columns), ``G``/``G_lo``/``G_hi`` (first ``g``
-    rows) and the last level's normal equations ``H``/``grad``."""
+    """The cascade's state for one row layout (see :mod:`taskctl.hqp_kernels`) and one QP buffer per level
+    (a backend may keep what it was given until its next call)."""
 
     def __init__(self, layout: RowLayout) -> None:
         table = layout.table
-        most = int((table[:, 1] - table[:, 0]).max(initial=0))
+        most_eq = int((table[:, 1] - table[:, 0]).max(initial=0))
+        most_in = int((table[:, 3] - table[:, 2]).max(initial=0))
         self.ints = np.zeros(kernels.INT_SIZE, dtype=np.int64)
-        self.ints[: kernels.FREE] = layout.n, layout.n_eq, layout.n_in, most
-        self.floats = np.zeros(kernels.workspace_size(layout.n, layout.n_in, most))
-        views = kernels.views(self.floats, self.ints)
-        self.x, self.lo, self.hi, self.grad = views[:4]
-        self.Z, self.H = views[6], views[8]
-        self.G, self.G_lo, self.G_hi = views[11:14]
+        self.ints[: kernels.FREE] = layout.n, layout.n_eq, layout.n_in, most_eq, most_in
+        self.floats = np.zeros(kernels.workspace_size(layout.n, layout.n_in, most_eq))
+        size = kernels.qp_size(layout.n, layout.n_in, most_in)
+        self.qps = [np.zeros(size) for _ in table]
+        self._problems: list[tuple[tuple[int, int], tuple[np.ndarray, ...]] | None] = [None] * len(table)
 
-    def qp_level(self, rows: LevelRows, backend: Backend, tol: float) -> bool:
-        """Solve the level whose normal equations are in ``H``, ``grad`` as a QP over ``(dz, slack)`` (its
-        inequality rows with slack, the fixed rows and the box, all with ``tol`` of room) and move ``x`` to
-        its optimum; False when the backend failed."""
-        r, g = int(self.ints[kernels.FREE]), int(self.ints[kernels.FIXED])
-        Z = None if self.ints[kernels.IDENTITY] else self.Z[:, :r]
-        x = self.x
-        p = rows.C.shape[0]
-        box_rows = 0 if Z is None else Z.shape[0]
-        H_qp = np.zeros((r + p, r + p))
-        H_qp[:r, :r] = self.H[:r, :r]
-        np.fill_diagonal(H_qp[r:, r:], rows.c_weight)
-        g_qp = np.zeros(r + p)
-        g_qp[:r] = -self.grad[:r]
-        A = np.zeros((p + g + box_rows, r + p))
-        lower, upper = np.empty(A.shape[0]), np.empty(A.shape[0])
-        Cx = rows.C.dot(x)
-        A[:p, :r] = rows.C if Z is None else rows.C.dot(Z)
-        np.fill_diagonal(A[:p, r:], 1.0)  # each inequality row's slack
-        lower[:p], upper[:p] = rows.lower - Cx, rows.upper - Cx
-        # dz = 0 is always feasible: the fixed rows' and the box's bounds are widened to contain x.
-        if g:
-            G = self.G[:g]
-            Gx = G.dot(x)
-            A[p : p + g, :r] = G if Z is None else G.dot(Z)
-            lower[p : p + g] = np.minimum(self.G_lo[:g] - Gx, 0.0) - tol
-            upper[p : p + g] = np.maximum(self.G_hi[:g] - Gx, 0.0) + tol
-        box_lo, box_hi = np.minimum(self.lo - x, 0.0) - tol, np.maximum(self.hi - x, 0.0) + tol
-        var_lo, var_hi = np.full(r + p, -np.inf), np.full(r + p, np.inf)
-        if Z is None:
-            var_lo[:r], var_hi[:r] = box_lo, box_hi
-        else:
-            A[p + g :, :r] = Z
-            lower[p + g :], upper[p + g :] = box_lo, box_hi
-        # Rows that vanish in the null space are fixed by higher levels (and hold at x): drop them.
-        keep = np.abs(A).max(axis=1, initial=0.0) > 1e-12
-        if not keep.all():
-            A, lower, upper = A[keep], lower[keep], upper[keep]
-        y, ok = backend.solve(H_qp, g_qp, A, lower, upper, var_lo, var_hi)
-        if not ok or not np.isfinite(y).all():
+    def qp_level(self, layout: RowLayout, k: int, backend: Backend, tol: float) -> bool:
+        """Solve level ``k`` (its normal equations in the workspace) as a QP over ``(dz, slack)`` (see
+        :func:`~taskctl.hqp_kernels.qp_problem`) and move ``x`` to its optimum; False when the backend
+        failed."""
+        qp = self.qps[k]
+        nv, nc = kernels.qp_problem(
+            layout.buffer, layout.weights, layout.table, k, tol, self.floats, self.ints, qp
+        )
+        y, ok = backend.solve(*self._problem(k, nv, nc))
+        if not ok or y.shape != (nv,) or not np.isfinite(y).all():
             return False
-        x += y[:r] if Z is None else Z.dot(y[:r])
+        kernels.qp_step(self.floats, self.ints, y)
         return True
+
+    def _problem(self, k: int, nv: int, nc: int) -> tuple[np.ndarray, ...]:
+        """The arrays of level k's QP of nv variables and nc rows (views on its buffer, kept per size)."""
+        kept = self._problems[k]
+        if kept is None or kept[0] != (nv, nc):
+            kept = self._problems[k] = ((nv, nc), kernels.qp_views(self.qps[k], nv, nc, self.ints))
+        return kept[1]
 
 
 def _elapsed_us(start: float) -> float:

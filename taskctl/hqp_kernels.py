@@ -21,15 +21,22 @@ SOLVED = 0
 NEEDS_QP = 1
 """The level needs its QP: ``H``, ``grad`` hold its normal equations in the null-space coordinates."""
 
-# The int array: the sizes (fixed per layout: joints, equality rows, inequality rows, most equality rows of
-# one level), then the cascade's counters (free directions r, fixed inequality rows g, Z is the identity).
-N_JOINTS, N_EQUALITY, N_INEQUALITY, LEVEL_EQUALITY, FREE, FIXED, IDENTITY = range(7)
-INT_SIZE = 7
+# The int array: the sizes (fixed per layout: joints, equality rows, inequality rows, most equality and most
+# inequality rows of one level), then the cascade's counters (free directions r, fixed inequality rows g, Z is
+# the identity).
+N_JOINTS, N_EQUALITY, N_INEQUALITY, LEVEL_EQUALITY, LEVEL_INEQUALITY, FREE, FIXED, IDENTITY = range(8)
+INT_SIZE = 8
 
 
 def workspace_size(n: int, n_in: int, m_eq: int) -> int:
     """Length of the float array for n joints, n_in inequality rows, at most m_eq equality rows a level."""
     return 6 * n + 5 * n * n + n_in * (n + 2) + 2 * n * m_eq
+
+
+def qp_size(n: int, n_in: int, p: int) -> int:
+    """Length of the QP buffer for n joints, n_in inequality rows, at most p inequality rows a level."""
+    nv, nc = n + p, p + n_in + n
+    return 3 * nv + 2 * nc + nv * nv + nc * nv
 
 
 @njit(cache=True)
@@ -445,3 +452,104 @@ def _householder_rank(A: np.ndarray, Q: np.ndarray, rank_tol: float) -> int:
         A[k, k] = alpha
         rank += 1
     return rank
+
+
+@njit(cache=True)
+def qp_views(qp: np.ndarray, nv: int, nc: int, wi: np.ndarray) -> tuple:
+    """``(H, g, A, lower, upper, var_lo, var_hi)`` of a QP with nv variables and nc rows in the QP buffer
+    (laid out for the current nv; the row vectors have room for the most rows)."""
+    most = wi[LEVEL_INEQUALITY] + wi[N_INEQUALITY] + wi[N_JOINTS]
+    g, var_lo, var_hi = qp[:nv], qp[nv : 2 * nv], qp[2 * nv : 3 * nv]
+    at = 3 * nv
+    lower, upper = qp[at : at + nc], qp[at + most : at + most + nc]
+    at += 2 * most
+    H = qp[at : at + nv * nv].reshape(nv, nv)
+    at += nv * nv
+    return H, g, qp[at : at + nc * nv].reshape(nc, nv), lower, upper, var_lo, var_hi
+
+
+@njit(cache=True)
+def qp_problem(
+    rows: np.ndarray,
+    weights: np.ndarray,
+    table: np.ndarray,
+    k: int,
+    tol: float,
+    ws: np.ndarray,
+    wi: np.ndarray,
+    qp: np.ndarray,
+) -> tuple:
+    """Write level ``k`` (its normal equations in ``H``, ``grad``) as a QP over ``(dz, slack)`` into the QP
+    buffer; returns ``(nv, nc)`` (see :func:`qp_views`).
+
+    Rows: the level's inequality rows with one slack each, the fixed rows and, unless Z is the identity (then
+    the box bounds the variables), the box on ``x + Z·dz``. The fixed rows' and the box's bounds are widened
+    by ``tol`` and to contain x, so that ``dz = 0`` is feasible. Rows that vanish in the null space (fixed
+    by higher levels, they hold at x) are left out."""
+    x, lo, hi, grad, _, _, Z, _, H, _, _, G, G_lo, G_hi, _, _ = views(ws, wi)
+    _, _, _, C, lower, upper, cw = level_rows(rows, weights, table, k, wi)
+    r, g, identity, n = wi[FREE], wi[FIXED], wi[IDENTITY] == 1, x.shape[0]
+    p = C.shape[0]
+    nv = r + p
+    Hq, gq, A, row_lo, row_hi, var_lo, var_hi = qp_views(qp, nv, p + g + n, wi)
+    Hq[:, :] = 0.0
+    Hq[:r, :r] = H[:r, :r]
+    gq[:] = 0.0
+    var_lo[:] = -np.inf
+    var_hi[:] = np.inf
+    for i in range(r):
+        gq[i] = -grad[i]
+        if identity:
+            var_lo[i], var_hi[i] = min(lo[i] - x[i], 0.0) - tol, max(hi[i] - x[i], 0.0) + tol
+    for i in range(p):
+        Hq[r + i, r + i] = cw[i]
+    nc = 0
+    for i in range(p):  # the level's rows, each with its slack (so never vanishing)
+        _put_row(C, i, Z, r, identity, A[nc])
+        A[nc, r + i] = 1.0
+        value = _row_dot(C, i, x)
+        row_lo[nc], row_hi[nc] = lower[i] - value, upper[i] - value
+        nc += 1
+    for i in range(g):  # the fixed rows
+        if _put_row(G, i, Z, r, identity, A[nc]):
+            value = _row_dot(G, i, x)
+            row_lo[nc], row_hi[nc] = min(G_lo[i] - value, 0.0) - tol, max(G_hi[i] - value, 0.0) + tol
+            nc += 1
+    if not identity:  # the box on x + Z·dz: row j of Z
+        for j in range(n):
+            if _put_row(Z, j, Z, r, True, A[nc]):
+                row_lo[nc], row_hi[nc] = min(lo[j] - x[j], 0.0) - tol, max(hi[j] - x[j], 0.0) + tol
+                nc += 1
+    return nv, nc
+
+
+@njit(cache=True)
+def qp_step(ws: np.ndarray, wi: np.ndarray, y: np.ndarray) -> None:
+    """Move x by the QP's solution: ``x += Z·dz`` with ``dz = y[:r]`` (the rest of y are the slacks)."""
+    x, Z = views(ws, wi)[0], views(ws, wi)[6]
+    _moved(x, Z, y, wi[FREE], wi[IDENTITY] == 1, x)
+
+
+@njit(cache=True)
+def _put_row(M: np.ndarray, i: int, Z: np.ndarray, r: int, identity: bool, out: np.ndarray) -> bool:
+    """``out[:r] = M[i]·Z`` (``M[i, :r]`` when Z is the identity), ``out[r:] = 0``; True when some entry of
+    the row exceeds 1e-12 in magnitude."""
+    largest = 0.0
+    for c in range(r):
+        value = M[i, c]
+        if not identity:
+            value = 0.0
+            for j in range(M.shape[1]):
+                value += M[i, j] * Z[j, c]
+        out[c] = value
+        largest = max(largest, abs(value))
+    out[r:] = 0.0
+    return largest > 1e-12
+
+
+@njit(cache=True)
+def _row_dot(M: np.ndarray, i: int, x: np.ndarray) -> float:
+    value = 0.0
+    for j in range(x.shape[0]):
+        value += M[i, j] * x[j]
+    return value

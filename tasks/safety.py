@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from taskctl.model import RobotModel
 from taskctl.task import Limit, Rows, State, Task
@@ -24,26 +25,31 @@ def approach_bounds(
     ``gain·(q_lo − q)/dt ≤ qdot ≤ gain·(q_hi − q)/dt``, both sides clipped to ``[−v_max, v_max]``: inside the
     interval they allow motion toward its edges, outside it they push back toward it [rad/s].
     """
-    speed = np.stack([v_max, v_max])
-    lower, upper = _approach(q, np.stack([q_lo, q_hi]), gain / dt, speed, -speed)
+    q, v_max = np.asarray(q, dtype=float), np.asarray(v_max, dtype=float)
+    lower, upper = _approach(q, np.stack([q_lo, q_hi]).astype(float), gain / dt, v_max)
     return lower, upper
 
 
-def _approach(
-    q: np.ndarray, interval: np.ndarray, rate: float, speed: np.ndarray, neg_speed: np.ndarray
-) -> np.ndarray:
-    """:func:`approach_bounds` of a stacked interval ``[q_lo; q_hi]``, clipped to ``[neg_speed, speed]``
-    (all 2×n, speed rows ``v_max``): rows ``[lower; upper]`` [rad/s]."""
-    bounds = np.subtract(interval, q)
-    bounds *= rate
-    np.maximum(bounds, neg_speed, out=bounds)
-    return np.minimum(bounds, speed, out=bounds)
+@njit(cache=True)
+def _approach(q: np.ndarray, interval: np.ndarray, rate: float, v_max: np.ndarray) -> np.ndarray:
+    """:func:`approach_bounds` of a stacked interval ``[q_lo; q_hi]`` (2×n): rows ``[lower; upper]``
+    [rad/s] (compiled: the hard limits and the top-level task compute it at every tick)."""
+    bounds = np.empty((2, q.shape[0]))
+    for side in range(2):
+        for i in range(q.shape[0]):
+            value = rate * (interval[side, i] - q[i])
+            if value < -v_max[i]:  # (comparisons, so that NaN stays NaN)
+                value = -v_max[i]
+            elif value > v_max[i]:
+                value = v_max[i]
+            bounds[side, i] = value
+    return bounds
 
 
 class _Interval:
     """A model's joint interval narrowed by ``margin``, stacked ``[q_min + margin; q_max − margin]`` (2×n)
-    [rad], with its speed limits stacked alike [rad/s]; derived once per model and margin (the model's limit
-    arrays are read-only).
+    [rad], with the limit arrays it was derived from (``source``: q_min, q_max, v_max); derived once per
+    model and margin (the model's limit arrays are read-only).
 
     Raises:
         ValueError: when the margin leaves no interval for some joint.
@@ -55,8 +61,6 @@ class _Interval:
         self.bounds = np.stack([model.q_min + margin, model.q_max - margin])
         if np.any(self.bounds[0] >= self.bounds[1]):
             raise ValueError(f"margin {margin} rad leaves no safe interval for a joint of {model.name}")
-        self.speed = np.stack([model.v_max, model.v_max])
-        self.neg_speed = -self.speed
 
     @classmethod
     def of(cls, model: RobotModel, margin: float, cached: _Interval | None) -> _Interval:
@@ -69,7 +73,7 @@ class _Interval:
 
     def approach(self, q: np.ndarray, gain: float, dt: float) -> np.ndarray:
         """:func:`approach_bounds` of this interval at ``q``: rows ``[lower; upper]`` (2×n) [rad/s]."""
-        return _approach(q, self.bounds, gain / dt, self.speed, self.neg_speed)
+        return _approach(q, self.bounds, gain / dt, self.source[2])
 
 
 def _check_gain(gain: float) -> float:

@@ -56,7 +56,7 @@ def test_cholesky_refuses_what_is_not_positive_definite(bad: float) -> None:
 def test_begin_refuses_nan_and_crossed_bounds() -> None:
     n = 3
     ints = np.zeros(kernels.INT_SIZE, dtype=np.int64)
-    ints[: kernels.FREE] = n, 0, 0, 0
+    ints[: kernels.FREE] = n, 0, 0, 0, 0
     floats = np.zeros(kernels.workspace_size(n, 0, 0))
     assert kernels.begin(floats, ints, np.array([-1.0, 0.5, -2.0]), np.array([1.0, 1.0, -1.0]))
     np.testing.assert_array_equal(kernels.views(floats, ints)[0], [0.0, 0.5, -1.0])  # nearest to 0
@@ -67,7 +67,7 @@ def test_begin_refuses_nan_and_crossed_bounds() -> None:
 def test_finish_clamps_and_reports_the_excess() -> None:
     n = 2
     ints = np.zeros(kernels.INT_SIZE, dtype=np.int64)
-    ints[: kernels.FREE] = n, 0, 0, 0
+    ints[: kernels.FREE] = n, 0, 0, 0, 0
     floats = np.zeros(kernels.workspace_size(n, 0, 0))
     kernels.views(floats, ints)[0][:] = [1.5, -0.25]
     out = np.empty(n)
