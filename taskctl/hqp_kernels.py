@@ -197,9 +197,7 @@ def _fix(
     free)."""
     n = x.shape[0]
     if joint_c:
-        for i in range(n):
-            lo[i] = max(lo[i], min(lower[i], x[i]))
-            hi[i] = min(hi[i], max(upper[i], x[i]))
+        _narrow_box(lo, hi, lower, upper, x)
     else:
         g = wi[FIXED]
         for i in range(C.shape[0]):
@@ -231,9 +229,16 @@ def _joint_level(
     for i in range(x.shape[0]):
         value = min(max(lower[i], 0.0), upper[i]) * shrink
         x[i] = min(max(value, lo[i]), hi[i])
-        if fix:
-            lo[i] = max(lo[i], min(lower[i], x[i]))
-            hi[i] = min(hi[i], max(upper[i], x[i]))
+    if fix:
+        _narrow_box(lo, hi, lower, upper, x)
+
+
+@njit(cache=True)
+def _narrow_box(lo: np.ndarray, hi: np.ndarray, lower: np.ndarray, upper: np.ndarray, x: np.ndarray) -> None:
+    """Narrow the box to joint-space rows ``[lower, upper]``, widened to contain ``x``."""
+    for i in range(x.shape[0]):
+        lo[i] = max(lo[i], min(lower[i], x[i]))
+        hi[i] = min(hi[i], max(upper[i], x[i]))
 
 
 @njit(cache=True)
