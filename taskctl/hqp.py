@@ -51,8 +51,9 @@ class HQP(Solver):
         backend: QP backend of every level: ``daqp`` (default), ``proxqp``, ``osqp`` or ``qpsolvers:<name>``.
         tolerance: feasibility tolerance when accepting a closed-form step and when fixing a higher level's
             inequality rows [rad/s]; rows within ``max(tolerance, 1e-7)`` of a bound count as active.
-        rank_tolerance: singular values below this fraction of the largest (or of 1) count as zero when
-            fixing equality rows.
+        rank_tolerance: when fixing equality rows, directions whose QR pivot (column-pivoted, of the rows
+            in the null space; of the order of a singular value) is below this fraction of the largest pivot
+            (or of 1) count as free.
         closed_form: take the closed-form step whenever it is optimal (False: always call the backend).
         fallback: backend tried when a level's backend fails (degenerate or badly conditioned levels), or
             None. Its use is reported in ``Solution.message``.
