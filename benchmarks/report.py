@@ -85,6 +85,9 @@ TRACKING_COLUMNS = (
 
 REACH_COLUMNS = (
     Column("success [%]", "success_rate", 100.0, 1),
+    Column("1st attempt [%]", "first_attempt_rate", 100.0, 1),
+    Column("attempts mean", "attempts_mean", 1.0, 2),
+    Column("attempts max", "attempts_max"),
     Column("converge med [ms]", "converge_median_ms", 1.0, 2),
     Column("converge med [s sim]", "converge_median_s", 1.0, 2),
     Column("final err med [mm]", "final_pos_err_median_m", 1e3, 3),

@@ -1,13 +1,17 @@
 """Run benchmark cases: one (scenario, solver) pair per job, in parallel processes, deterministically.
 
-Each case builds its own Baxter model, standard stack (posture = the scenario's start configuration), solver,
-controller and MuJoCo simulation, so that jobs share nothing. The loop runs on a virtual clock at 100 Hz: at
-every tick ``t_k = k·dt`` the simulated robot is read, the error of its gripper (MuJoCo site pose) against the
-reference at ``t_k`` is recorded, and the controller computes the command, which the simulation applies over
-the next period (physics by default, or kinematic; ``random-reach`` always runs kinematic: convergence of
-the IK to 1 mm / 1 mrad is a property of the solver, servo settling would only add time). Nothing depends on
-the wall clock: errors and violations are identical run to run; only the tick times (wall clock of the
-controller step: model update, task rows, solve, saturation and integration) vary.
+A job runs as one part, or, for ``random-reach``, as ``REACH_PARTS`` parts that share its goals out (every
+``REACH_PARTS``-th goal each), so that the long reach cases spread over the processes. Each part builds its
+own Baxter model, standard stack (posture = the scenario's start configuration; q = 0 for ``random-reach``),
+solver, controller and MuJoCo simulation, so that parts share nothing, and a goal's outcome does not depend
+on the goals run before it (the controller, solver and tasks are reset before each attempt). The loop runs
+on a virtual clock at 100 Hz: at every tick ``t_k = k·dt`` the simulated robot is read, the error of its
+gripper (MuJoCo site pose) against the reference at ``t_k`` is recorded, and the controller computes the
+command, which the simulation applies over the next period (physics by default, or kinematic;
+``random-reach`` always runs kinematic: convergence of the IK to 1 mm / 1 mrad is a property of the solver,
+servo settling would only add time). Nothing depends on the wall clock: errors and violations are identical
+run to run; only the tick times (wall clock of the controller step: model update, task rows, solve,
+saturation and integration) vary.
 
 Metric keys (SI units in the names) of a tracking case: those of ``taskctl.metrics.summarize`` plus
 ``pos_err_onset_m``, ``ori_err_onset_rad`` (peak in the 0.5 s after motion onset), ``lag_s``,
@@ -15,10 +19,13 @@ Metric keys (SI units in the names) of a tracking case: those of ``taskctl.metri
 ``sim_pos_limit_excess_rad`` (of the simulated joints), ``jerk_rms_rad_s3``, ``jerk_max_rad_s3``,
 ``fallbacks``, ``raw_bound_violations`` and ``raw_bound_excess_rad_s`` (ticks whose raw solver output,
 before the controller's saturation and clamp, left the stack's hard bounds, and by how much) and ``ticks``.
-A ``random-reach`` case has the error keys over the goals' final errors (at convergence, or when given up),
-``success_rate`` in [0, 1], ``converge_median_ms`` (controller time until converged, over the converged
-goals), ``converge_median_s`` (simulated time), ``final_pos_err_median_m``, ``final_ori_err_median_rad``,
-``goals``, and the violation, failure and tick-time keys. Every case also has ``job_wall_s``.
+A ``random-reach`` case (attempts and restarts as ``ReachScenario`` describes) has the error keys over the
+goals' final errors (of the converged attempt, or of the best one), ``success_rate`` in [0, 1] (within the
+budget, restarts included), ``first_attempt_rate`` (converged on the first attempt), ``attempts_mean`` and
+``attempts_max`` (attempts used per goal), ``converge_median_ms`` (controller time until converged, every
+attempt counted, over the converged goals), ``converge_median_s`` (simulated time, likewise),
+``final_pos_err_median_m``, ``final_ori_err_median_rad``, ``goals``, and the violation, failure and
+tick-time keys over every tick of every attempt. Every case also has ``job_wall_s`` (summed over its parts).
 """
 
 from __future__ import annotations
@@ -29,12 +36,12 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 
 from benchmarks import measures
 from benchmarks.mink_solver import for_baxter
 from benchmarks.report import CaseResult, Value
 from benchmarks.scenarios import (
+    REACH,
     ReachScenario,
     ScenarioOptions,
     ScenarioUnavailableError,
@@ -57,10 +64,8 @@ from tasks.standard import standard_stack
 
 DT = 0.01
 MINK = "mink"
-STALL_RATIO = 0.99
-REST_TICKS = 20
-REST_SPEED = 1e-3
 RAW_TOL = 1e-6
+REACH_PARTS = 5
 
 
 def solver_names() -> list[str]:
@@ -110,15 +115,16 @@ class Rig:
         self.sim.reset(q0)
         self.controller.reset()
 
-    def tick(self, t: float, ref: Reference, log: TickLog, k: int, retarget: bool = True) -> None:
-        """Measure, command and simulate tick ``k`` at time ``t`` [s], recording row ``k`` of ``log``.
-
-        ``retarget=False`` keeps the tracking task's target (a constant goal set once by the caller).
-        """
+    def measure(self, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
+        """The simulated joints [rad] and the gripper's pose error against ``ref`` (6,) [m; rad]."""
         q, pose = self.sim.read()
-        error = pose_error(ref.pose, pose)
-        if retarget:
-            self.task.set_target(ref)
+        return q, pose_error(ref.pose, pose)
+
+    def command(
+        self, t: float, ref: Reference, q: np.ndarray, error: np.ndarray, log: TickLog, k: int
+    ) -> None:
+        """Command and simulate tick ``k`` at time ``t`` [s] from the measured ``q`` and ``error`` (see
+        ``measure``), recording row ``k`` of ``log``; the tracking task's target is the caller's to set."""
         start = time.perf_counter()
         step = self.controller.step(q, t)
         log.tick_us[k] = (time.perf_counter() - start) * 1e6
@@ -175,7 +181,9 @@ def run_tracking(scenario: TrackingScenario, rig: Rig) -> CaseResult:
     for k in range(n):
         t = k * DT
         ref = scenario.source.at(t) or ref  # a stalled stream holds its last reference
-        rig.tick(t, ref, log, k)
+        q, error = rig.measure(ref)
+        rig.task.set_target(ref)
+        rig.command(t, ref, q, error, log, k)
     pos_norm, ori_norm = _norms(log.error)
     series = {"t": log.t.tolist(), "pos_err": pos_norm.tolist(), "ori_err": ori_norm.tolist()}
     return CaseResult(scenario.name, rig.solver.name, _tracking_metrics(log, rig.model), series)
@@ -235,12 +243,16 @@ def _norms(error: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class ReachOutcome:
-    """One random-reach goal.
+    """One random-reach goal: its attempts so far, or one attempt.
 
     Attributes:
-        converge_s: simulated time to converge [s] (inf if not within the budget).
-        controller_ms: controller time spent until converged, or over the whole budget [ms].
-        final_error: pose error when converged or at the end of the budget (6,) [m; rad].
+        goal: the goal's index in the scenario.
+        attempts: attempts made.
+        converged: whether the last attempt converged.
+        sim_s: simulated time over the attempts [s] (until converged, given up, or the budget's end).
+        controller_ms: controller time over the same ticks [ms].
+        score: the best attempt's final normalised error (see ``_normalised_error``; ≤ 1: converged).
+        final_error: that attempt's pose error when it ended (6,) [m; rad].
         tick_us: controller time of each tick that ran [µs].
         pos_violations, vel_violations: ticks whose command left the position / speed limits.
         pos_excess, vel_excess: worst excess of the commands beyond them [rad], [rad/s].
@@ -248,8 +260,12 @@ class ReachOutcome:
         raw_excess: per tick that ran, how far the raw solver output left the hard bounds [rad/s].
     """
 
-    converge_s: float
+    goal: int
+    attempts: int
+    converged: bool
+    sim_s: float
     controller_ms: float
+    score: float
     final_error: np.ndarray
     tick_us: np.ndarray
     pos_violations: int
@@ -260,56 +276,87 @@ class ReachOutcome:
     fallbacks: int
     raw_excess: np.ndarray
 
+    @property
+    def converge_s(self) -> float:
+        """Simulated time to converge over every attempt [s]; inf when the goal was not reached."""
+        return self.sim_s if self.converged else float("inf")
 
-def run_reach(scenario: ReachScenario, rig: Rig) -> CaseResult:
-    """Hold each goal from its start until the gripper is within tolerance or the time budget is spent."""
-    budget = int(round(scenario.time_budget / DT))
-    log = TickLog(budget, rig.model.nq, rig.primary)
-    outcomes = [
-        _reach_one(rig, start, goal, log, scenario)
-        for start, goal in zip(scenario.starts, scenario.goals, strict=True)
-    ]
-    series = {
-        "converge_s": [o.converge_s for o in outcomes],
-        "final_pos_err": [float(np.linalg.norm(o.final_error[:3])) for o in outcomes],
-    }
-    return CaseResult(scenario.name, rig.solver.name, _reach_metrics(outcomes), series)
+    def then(self, later: ReachOutcome) -> ReachOutcome:
+        """These attempts followed by ``later`` ones at the same goal."""
+        best = self if self.score <= later.score else later
+        return ReachOutcome(
+            goal=self.goal,
+            attempts=self.attempts + later.attempts,
+            converged=later.converged,
+            sim_s=self.sim_s + later.sim_s,
+            controller_ms=self.controller_ms + later.controller_ms,
+            score=best.score,
+            final_error=best.final_error,
+            tick_us=np.concatenate([self.tick_us, later.tick_us]),
+            pos_violations=self.pos_violations + later.pos_violations,
+            vel_violations=self.vel_violations + later.vel_violations,
+            pos_excess=max(self.pos_excess, later.pos_excess),
+            vel_excess=max(self.vel_excess, later.vel_excess),
+            failures=self.failures + later.failures,
+            fallbacks=self.fallbacks + later.fallbacks,
+            raw_excess=np.concatenate([self.raw_excess, later.raw_excess]),
+        )
 
 
-def _reach_one(
-    rig: Rig, start: np.ndarray, goal: pin.SE3, log: TickLog, scenario: ReachScenario
+def run_reach(scenario: ReachScenario, rig: Rig, goals: Sequence[int]) -> list[ReachOutcome]:
+    """The outcome of each of the scenario's ``goals`` (indices), attempted as ``ReachScenario`` describes."""
+    log = TickLog(int(round(scenario.time_budget / DT)), rig.model.nq, rig.primary)
+    return [_reach_goal(rig, scenario, goal, log) for goal in goals]
+
+
+def _reach_goal(rig: Rig, scenario: ReachScenario, goal: int, log: TickLog) -> ReachOutcome:
+    """Attempts at ``goal`` until one converges or the budget (the ticks of ``log``) is spent."""
+    outcome = _attempt(rig, scenario, goal, 0, log, len(log.t))
+    left = len(log.t) - int(round(outcome.sim_s / DT))
+    while not outcome.converged and left > 0:
+        later = _attempt(rig, scenario, goal, outcome.attempts, log, left)
+        left -= int(round(later.sim_s / DT))
+        outcome = outcome.then(later)
+    return outcome
+
+
+def _attempt(
+    rig: Rig, scenario: ReachScenario, goal: int, attempt: int, log: TickLog, ticks: int
 ) -> ReachOutcome:
-    """Tick toward ``goal`` until the measured pose is within tolerance (checked before each command), the
-    error stalls (see ``ReachScenario.stall_window``) or the budget is spent."""
-    reference = Reference(0.0, goal)
-    rig.reset(start)
+    """One attempt of at most ``ticks`` commands: the measured pose is checked before each command; the
+    attempt ends when it is within tolerance, when it stalls (see ``ReachScenario.stall_window``) or after
+    ``ticks`` commands."""
+    reference = Reference(0.0, scenario.goals[goal])
+    rig.reset(scenario.start(goal, attempt))
     rig.task.set_target(reference)
     window = int(round(scenario.stall_window / DT))
-    progress = np.zeros(len(log.t))
-    ran, converged = len(log.t), False
-    for k in range(len(log.t)):
-        rig.tick(k * DT, reference, log, k, retarget=False)
-        progress[k] = _normalised_error(log.error[k], scenario)
-        converged = progress[k] <= 1.0
-        at_rest = k >= REST_TICKS and np.all(np.abs(log.qdot_cmd[k - REST_TICKS : k + 1]) < REST_SPEED)
-        if converged or at_rest or (k >= window and progress[k] > STALL_RATIO * progress[k - window]):
-            ran = k
+    keep = 1.0 - scenario.stall_drop
+    score = np.zeros(ticks + 1)
+    for k in range(ticks + 1):
+        q, error = rig.measure(reference)
+        score[k] = _normalised_error(error, scenario)
+        stalled = k >= window and score[k] > keep * score[k - window]
+        if score[k] <= 1.0 or stalled or k == ticks:
             break
-    final = log.error[ran] if ran < len(log.t) else pose_error(goal, rig.sim.read()[1])
+        rig.command(k * DT, reference, q, error, log, k)
     model = rig.model
-    q_cmd, qdot_cmd = log.q_cmd[:ran], log.qdot_cmd[:ran]
+    q_cmd, qdot_cmd = log.q_cmd[:k], log.qdot_cmd[:k]
     return ReachOutcome(
-        converge_s=ran * DT if converged else float("inf"),
-        controller_ms=float(np.sum(log.tick_us[:ran])) / 1e3,
-        final_error=final.copy(),
-        tick_us=log.tick_us[:ran].copy(),
+        goal=goal,
+        attempts=1,
+        converged=bool(score[k] <= 1.0),
+        sim_s=k * DT,
+        controller_ms=float(np.sum(log.tick_us[:k])) / 1e3,
+        score=float(score[k]),
+        final_error=error,
+        tick_us=log.tick_us[:k].copy(),
         pos_violations=limit_violations(q_cmd, model.q_min, model.q_max),
         vel_violations=limit_violations(qdot_cmd, -model.v_max, model.v_max),
         pos_excess=measures.limit_excess(q_cmd, model.q_min, model.q_max),
         vel_excess=measures.limit_excess(qdot_cmd, -model.v_max, model.v_max),
-        failures=int(np.count_nonzero(log.failed[:ran])),
-        fallbacks=int(np.count_nonzero(log.fell_back[:ran])),
-        raw_excess=log.raw_excess[:ran].copy(),
+        failures=int(np.count_nonzero(log.failed[:k])),
+        fallbacks=int(np.count_nonzero(log.fell_back[:k])),
+        raw_excess=log.raw_excess[:k].copy(),
     )
 
 
@@ -321,8 +368,17 @@ def _normalised_error(error: np.ndarray, scenario: ReachScenario) -> float:
     )
 
 
+def reach_result(scenario: str, solver: str, outcomes: Sequence[ReachOutcome]) -> CaseResult:
+    """The case result of a reach scenario's outcomes (in goal order): metrics and plot series."""
+    series = {
+        "converge_s": [o.converge_s for o in outcomes],
+        "final_pos_err": [float(np.linalg.norm(o.final_error[:3])) for o in outcomes],
+    }
+    return CaseResult(scenario, solver, _reach_metrics(outcomes), series)
+
+
 def _reach_metrics(outcomes: Sequence[ReachOutcome]) -> dict[str, Value]:
-    reached = [o for o in outcomes if np.isfinite(o.converge_s)]
+    reached = [o for o in outcomes if o.converged]
     ticks = np.concatenate([o.tick_us for o in outcomes])
     final_pos, final_ori = _norms(np.array([o.final_error for o in outcomes]))
     return {
@@ -331,8 +387,11 @@ def _reach_metrics(outcomes: Sequence[ReachOutcome]) -> dict[str, Value]:
         "ori_err_max_rad": float(np.max(final_ori)),
         "ori_err_rms_rad": float(np.sqrt(np.mean(final_ori**2))),
         "success_rate": len(reached) / len(outcomes),
+        "first_attempt_rate": sum(o.attempts == 1 for o in reached) / len(outcomes),
+        "attempts_mean": float(np.mean([o.attempts for o in outcomes])),
+        "attempts_max": max(o.attempts for o in outcomes),
         "converge_median_ms": float(np.median([o.controller_ms for o in reached])) if reached else None,
-        "converge_median_s": float(np.median([o.converge_s for o in reached])) if reached else None,
+        "converge_median_s": float(np.median([o.sim_s for o in reached])) if reached else None,
         "final_pos_err_median_m": float(np.median(final_pos)),
         "final_ori_err_median_rad": float(np.median(final_ori)),
         "pos_limit_violations": sum(o.pos_violations for o in outcomes),
@@ -348,39 +407,92 @@ def _reach_metrics(outcomes: Sequence[ReachOutcome]) -> dict[str, Value]:
     }
 
 
-def run_job(job: Job) -> CaseResult:
-    """Run one case in this process (the worker entry point); a scenario that cannot run is a noted skip.
-    The case's wall time (building included) is added as ``job_wall_s``."""
+@dataclass(frozen=True)
+class Part:
+    """A share of a job that one process runs: of a reach job, goals ``index``, ``index + count``, …; of a
+    tracking job, all of it (``index`` 0, ``count`` 1)."""
+
+    job: Job
+    index: int = 0
+    count: int = 1
+
+
+@dataclass
+class PartResult:
+    """What a part produced: a tracking (or skipped) case's result, or reach outcomes; its wall time [s]."""
+
+    wall_s: float
+    result: CaseResult | None = None
+    outcomes: list[ReachOutcome] = field(default_factory=list)
+
+
+def parts(job: Job) -> list[Part]:
+    """The parts of a job: ``REACH_PARTS`` for the reach scenario (so that its long cases spread over the
+    processes), one otherwise."""
+    count = REACH_PARTS if job.scenario == REACH else 1
+    return [Part(job, index, count) for index in range(count)]
+
+
+def run_part(part: Part) -> PartResult:
+    """Run one part in this process (the worker entry point); a scenario that cannot run is a noted skip."""
     started = time.perf_counter()
+    job = part.job
     model = baxter.load()
     try:
         scenario = build(job.scenario, model, job.options)
     except ScenarioUnavailableError as exc:
-        return CaseResult(job.scenario, job.solver, note=str(exc))
+        return PartResult(0.0, CaseResult(job.scenario, job.solver, note=str(exc)))
     if isinstance(scenario, ReachScenario):
-        result = run_reach(scenario, Rig(job.solver, model.neutral(), kinematic=True))
-    else:
-        result = run_tracking(scenario, Rig(job.solver, scenario.q0, job.kinematic))
-    result.metrics["job_wall_s"] = round(time.perf_counter() - started, 2)
+        goals = range(part.index, len(scenario.goals), part.count)
+        rig = Rig(job.solver, model.neutral(), kinematic=True)
+        outcomes = run_reach(scenario, rig, goals)
+        return PartResult(time.perf_counter() - started, outcomes=outcomes)
+    result = run_tracking(scenario, Rig(job.solver, scenario.q0, job.kinematic))
+    return PartResult(time.perf_counter() - started, result)
+
+
+def merge(job: Job, results: Sequence[PartResult]) -> CaseResult:
+    """The case result of a job from its parts' results; ``job_wall_s`` is their summed wall time (building
+    included)."""
+    result = next((r.result for r in results if r.result is not None), None)
+    if result is None:
+        outcomes = sorted((o for r in results for o in r.outcomes), key=lambda o: o.goal)
+        result = reach_result(job.scenario, job.solver, outcomes)
+    if not result.skipped:
+        result.metrics["job_wall_s"] = round(sum(r.wall_s for r in results), 2)
     return result
+
+
+def run_job(job: Job) -> CaseResult:
+    """Run one case in this process, part after part."""
+    return merge(job, [run_part(part) for part in parts(job)])
 
 
 def run_all(
     jobs: Sequence[Job], workers: int = 1, progress: Callable[[CaseResult], None] | None = None
 ) -> list[CaseResult]:
-    """Run every job (in ``workers`` processes when > 1); results in job order. ``progress`` is called in the
-    parent as each case finishes."""
-    results: dict[int, CaseResult] = {}
+    """Run every job (its parts in ``workers`` processes when > 1, in job order); results in job order.
+    ``progress`` is called in the parent as each case finishes."""
     if workers <= 1:
-        for index, job in enumerate(jobs):
-            results[index] = run_job(job)
+        results = []
+        for job in jobs:
+            results.append(run_job(job))
             if progress is not None:
-                progress(results[index])
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = {pool.submit(run_job, job): index for index, job in enumerate(jobs)}
-            for future in as_completed(futures):
-                results[futures[future]] = future.result()
+                progress(results[-1])
+        return results
+    done: dict[int, list[PartResult]] = {index: [] for index in range(len(jobs))}
+    finished: dict[int, CaseResult] = {}
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {
+            pool.submit(run_part, part): (index, len(parts(job)))
+            for index, job in enumerate(jobs)
+            for part in parts(job)
+        }
+        for future in as_completed(futures):
+            index, count = futures[future]
+            done[index].append(future.result())
+            if len(done[index]) == count:
+                finished[index] = merge(jobs[index], done[index])
                 if progress is not None:
-                    progress(results[futures[future]])
-    return [results[index] for index in range(len(jobs))]
+                    progress(finished[index])
+    return [finished[index] for index in range(len(jobs))]

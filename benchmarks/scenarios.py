@@ -21,8 +21,14 @@ Joints are addressed by name (``left_s0`` …), so the scenarios hold for any mo
   without violating it and keep tracking what it can.
 - ``singularity``: the pose of a joint path that straightens elbow and wrist (``left_e1`` = ``left_w1`` = 0:
   the arm at its workspace boundary) and bends them back.
-- ``random-reach``: N goals = FK of uniform random q within the limits, each from its own uniform random
-  start, held until converged (≤ 1 mm and ≤ 1 mrad) within a step budget: success rate and time to converge.
+- ``random-reach``: N goals = FK of uniform random q within the joint limits narrowed by the standard stack's
+  joint-limit band (0.1 rad: a pose whose only IK solutions need a joint inside the band is unreachable for
+  that stack by design), each held as the reference until converged (≤ 1 mm and ≤ 1 mrad): success rate and
+  time to converge, TRAC-IK style. The first attempt starts from the goal's own uniform random start; an
+  attempt that stalls (a local minimum, in practice against joint limits) is restarted from a fresh uniform
+  random configuration, seeded by (seed, goal, attempt) and so the same for every solver, until one converges
+  or the goal's budget of 25 s simulated time (over all attempts) is spent. The time to converge counts
+  every attempt; the first-attempt success rate and the attempts used are reported too.
 - ``phone``: the BROAD trial ``10_undisturbed_slow_translation_A`` (IMU at 285.7 Hz, slow translations)
   through the estimator pipeline and the teleop mapping (the sim's ``replay:`` source, clutch engaged
   throughout), recorded at 100 Hz from 35 s (the movement starts at 36.8 s) for 30 s (10 s with ``quick``),
@@ -42,6 +48,8 @@ from benchmarks.paths import CurveReference, FigureEight, JointPathReference, Li
 from taskctl.model import RobotModel
 from taskctl.reference import ReferenceSource
 from taskctl.teleop.sources import EE_FRAME, HalfCircle, make_source
+from tasks.safety import JointLimitTask
+from tasks.standard import standard_stack
 
 DEFAULT_DATA_DIR = Path(__file__).resolve().parents[2] / "shared" / "data"
 """The shared data folder beside the repository (``../shared/data``), where the phone recording lives."""
@@ -56,7 +64,10 @@ REACH_COUNT = 1000
 QUICK_REACH_COUNT = 40
 REACH_POS_TOL = 1e-3
 REACH_ROT_TOL = 1e-3
-REACH_TIME = 4.0
+REACH_TIME = 25.0
+REACH_STALL_WINDOW = 0.3
+REACH_STALL_DROP = 0.1
+REACH = "random-reach"
 
 READY = {"left_s1": -0.55, "left_e1": 1.2, "left_w1": 0.9}
 """A well-conditioned left-arm pose [rad]: Baxter's neutral pose with elbow and wrist bent further, so that
@@ -99,20 +110,26 @@ class TrackingScenario:
 
 @dataclass(frozen=True)
 class ReachScenario:
-    """Reach each goal pose from its own start configuration, holding the goal as the reference.
+    """Reach each goal pose, held as the reference, from its own start configuration, restarting a stalled
+    attempt from a seeded random configuration (see ``start``) until one converges or the budget is spent.
 
     Attributes:
         name, description: as for ``TrackingScenario``.
-        starts: (N, n) start configurations [rad].
+        starts: (N, n) first-attempt start configurations [rad].
         goals: N goal poses of ``frame`` in the base frame (FK of reachable configurations).
+        restart_range: (2, n) lower and upper joint values of the restart configurations [rad].
+        seed: seed of the restart configurations.
         pos_tol, rot_tol: convergence thresholds [m], [rad].
-        time_budget: simulated time allowed per goal [s].
-        stall_window: a goal is given up early when its normalised error (the larger of position and
-            orientation error over their tolerances) has not dropped by 1 % within this time [s], or when
-            the command has come to rest without converging (see ``benchmarks.runner``): the arm is stuck,
-            in practice against joint limits (a local minimum of differential IK). The window trades run time
-            against slow but successful convergences: on 200 goals iCAT reaches 46 % with a 3 s window and
-            a 6 s budget, 40 % with 1.5 s; mink 54.5 % either way.
+        time_budget: simulated time allowed per goal, over all its attempts [s].
+        stall_window, stall_drop: an attempt is given up (a stall) when its normalised error (the larger of
+            the position and orientation errors over their tolerances) has not dropped by ``stall_drop`` of
+            its value ``stall_window`` [s] earlier. With 10 % in 0.3 s that is a decay slower than ≈ 0.35/s,
+            thirty times slower than the tracking gain's 10/s: the arm is stuck or creeping toward a local
+            minimum of differential IK, in practice against a joint limit, and a restart is the quicker way.
+            On 300 goals, against 1 % in 0.5 s, it raises the success (restarts included) of hqp and mink
+            from 99.7 to 100 %, of iCAT from 98.0 to 99.3 %, of analytic6 from 85.3 to 91.3 %, in 12 to 21 %
+            less time; it gives up more first attempts that would still have converged slowly (iCAT's
+            first-attempt success drops from 53 to 28 %).
         frame: the controlled frame.
     """
 
@@ -120,11 +137,23 @@ class ReachScenario:
     description: str
     starts: np.ndarray
     goals: list[pin.SE3] = field(repr=False)
+    restart_range: np.ndarray = field(repr=False)
+    seed: int = 0
     pos_tol: float = REACH_POS_TOL
     rot_tol: float = REACH_ROT_TOL
     time_budget: float = REACH_TIME
-    stall_window: float = 1.5
+    stall_window: float = REACH_STALL_WINDOW
+    stall_drop: float = REACH_STALL_DROP
     frame: str = EE_FRAME
+
+    def start(self, goal: int, attempt: int) -> np.ndarray:
+        """The start configuration of attempt ``attempt`` (0, 1, …) at goal ``goal`` [rad]: ``starts[goal]``
+        first, then uniform within ``restart_range``, seeded by ``(seed, goal, attempt)`` (the same for every
+        solver and independent of the order the goals run in)."""
+        if attempt == 0:
+            return self.starts[goal]
+        low, high = self.restart_range
+        return low + (high - low) * np.random.default_rng((self.seed, goal, attempt)).random(len(low))
 
 
 Scenario = TrackingScenario | ReachScenario
@@ -222,20 +251,31 @@ def singularity(model: RobotModel, options: ScenarioOptions) -> TrackingScenario
 
 
 def random_reach(model: RobotModel, options: ScenarioOptions) -> ReachScenario:
-    """Random reachable goals (FK of uniform random q within limits) from uniform random starts."""
+    """Random reachable goals (FK of uniform random q within the limits narrowed by the standard stack's
+    joint-limit band) from uniform random starts within the limits."""
     count = options.reach_count or (QUICK_REACH_COUNT if options.quick else REACH_COUNT)
     if count < 1:
         raise ValueError(f"random-reach needs at least one goal, got {count}")
     rng = np.random.default_rng(options.seed)
     span = model.q_max - model.q_min
     starts = model.q_min + span * rng.random((count, model.nq))
-    goal_q = model.q_min + span * rng.random((count, model.nq))
+    band = limit_band(model)
+    goal_q = model.q_min + band + (span - 2 * band) * rng.random((count, model.nq))
     goals = []
     for q in goal_q:
         model.update(q)
         goals.append(model.frame_pose(EE_FRAME))
-    description = f"{count} random reachable poses from random starts, ≤ 1 mm / 1 mrad in {REACH_TIME:g} s"
-    return ReachScenario("random-reach", description, starts, goals)
+    description = (
+        f"{count} random reachable poses, ≤ 1 mm / 1 mrad within {REACH_TIME:g} s, restarts on a stall"
+    )
+    limits = np.stack([model.q_min, model.q_max])
+    return ReachScenario(REACH, description, starts, goals, limits, options.seed)
+
+
+def limit_band(model: RobotModel) -> float:
+    """The width of the standard stack's joint-limit band (its ``JointLimitTask`` margin) [rad]."""
+    stack = standard_stack(model)
+    return next(task.margin for task in stack.tasks() if isinstance(task, JointLimitTask))
 
 
 def phone(model: RobotModel, options: ScenarioOptions) -> TrackingScenario:
@@ -274,7 +314,7 @@ BUILDERS: dict[str, Builder] = {
     "figure8": figure8,
     "joint-limit": joint_limit,
     "singularity": singularity,
-    "random-reach": random_reach,
+    REACH: random_reach,
     "phone": phone,
 }
 

@@ -54,7 +54,7 @@ def jobs_from(args: argparse.Namespace) -> list[Job]:
         raise ValueError(f"--reach-count must be at least 1, got {args.reach_count}")
     options = ScenarioOptions(args.quick, args.reach_count, args.seed, str(args.data))
     chosen = args.scenario or scenarios.names()
-    ordered = sorted(dict.fromkeys(chosen), key=lambda name: name != "random-reach")
+    ordered = sorted(dict.fromkeys(chosen), key=lambda name: name != scenarios.REACH)
     return [
         Job(s, solver, args.kinematic, options) for s in ordered for solver in args.solver or solver_names()
     ]

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
+import pinocchio as pin
 import pytest
 
-from benchmarks.runner import Job, run_all, run_job, solver_names
-from benchmarks.scenarios import ScenarioOptions
+from benchmarks.runner import Job, ReachOutcome, Rig, reach_result, run_all, run_job, run_reach, solver_names
+from benchmarks.scenarios import ScenarioOptions, build
+from robots import baxter
 from taskctl import solvers
 from taskctl.metrics import LIMIT_TOL
 
@@ -64,7 +68,52 @@ def test_random_reach_reports_success_and_convergence() -> None:
     assert converged, "no goal reached: the loop or the solver is broken"
     assert m["converge_median_s"] == pytest.approx(float(np.median(converged)))
     assert m["converge_median_ms"] > 0
+    assert 0 < m["first_attempt_rate"] <= m["success_rate"]
+    assert 1.0 <= m["attempts_mean"] <= m["attempts_max"]
     assert m["pos_limit_violations"] == 0 and m["vel_limit_violations"] == 0
+
+
+def test_reach_parts_give_the_outcomes_of_one_run() -> None:
+    model = baxter.load()
+    scenario = build("random-reach", model, QUICK)
+    whole = run_reach(scenario, Rig("hqp", model.neutral(), kinematic=True), range(6))
+    expected = reach_result("random-reach", "hqp", whole)
+    for parted in (
+        run_job(Job("random-reach", "hqp", options=QUICK)),
+        run_all([Job("random-reach", "hqp", options=QUICK)], 2)[0],
+    ):
+        assert _errors_only(parted.metrics) == _errors_only(expected.metrics)
+        assert parted.series == expected.series
+
+
+def test_an_unreachable_goal_restarts_until_the_budget_is_spent() -> None:
+    model = baxter.load()
+    scenario = build("random-reach", model, QUICK)
+    far = pin.SE3(np.eye(3), np.array([3.0, 0.0, 0.0]))  # beyond the arm's reach: every attempt stalls
+    scenario = replace(scenario, goals=[far], starts=scenario.starts[:1], time_budget=3.0)
+    (outcome,) = run_reach(scenario, Rig("hqp", model.neutral(), kinematic=True), [0])
+    assert not outcome.converged and outcome.converge_s == float("inf")
+    assert outcome.attempts > 1 and outcome.sim_s == pytest.approx(3.0)
+    assert len(outcome.tick_us) == 300  # one command per tick of the budget, over every attempt
+    assert np.linalg.norm(outcome.final_error[:3]) > 1.5
+
+
+def test_attempts_combine_times_and_keep_the_best_error() -> None:
+    def attempt(converged: bool, sim_s: float, score: float) -> ReachOutcome:
+        ticks = int(round(sim_s / 0.01))
+        return ReachOutcome(
+            goal=4, attempts=1, converged=converged, sim_s=sim_s, controller_ms=0.1 * ticks, score=score,
+            final_error=np.full(6, score), tick_us=np.full(ticks, 100.0), pos_violations=1, vel_violations=0,
+            pos_excess=0.2, vel_excess=0.0, failures=0, fallbacks=ticks, raw_excess=np.zeros(ticks),
+        )  # fmt: skip
+
+    both = attempt(False, 1.5, 40.0).then(attempt(False, 0.5, 70.0)).then(attempt(True, 2.0, 0.9))
+    assert both.goal == 4 and both.attempts == 3 and both.converged
+    assert both.converge_s == pytest.approx(4.0) and both.controller_ms == pytest.approx(40.0)
+    assert both.score == 0.9 and both.final_error[0] == 0.9
+    assert len(both.tick_us) == 400 and both.pos_violations == 3 and both.fallbacks == 400
+    stuck = attempt(False, 1.5, 40.0).then(attempt(False, 0.5, 70.0))
+    assert stuck.converge_s == float("inf") and stuck.score == 40.0 and stuck.final_error[0] == 40.0
 
 
 def test_unknown_solver_is_rejected() -> None:

@@ -101,6 +101,32 @@ def test_random_reach_goals_are_reachable_and_seeded(model) -> None:
     assert reach < 1.3  # within the arm's span from the shoulder
 
 
+def test_random_reach_restarts_are_seeded_per_goal_and_attempt(model) -> None:
+    a = scenarios.build("random-reach", model, ScenarioOptions(reach_count=25, seed=3))
+    more = scenarios.build("random-reach", model, ScenarioOptions(reach_count=40, seed=3))
+    other = scenarios.build("random-reach", model, ScenarioOptions(reach_count=25, seed=4))
+    assert np.array_equal(a.start(5, 0), a.starts[5])
+    restart = a.start(5, 1)
+    assert np.array_equal(restart, a.start(5, 1)) and np.array_equal(restart, more.start(5, 1))
+    for different in (a.start(5, 2), a.start(6, 1), other.start(5, 1), a.starts[5]):
+        assert not np.array_equal(restart, different)
+    restarts = np.array([a.start(goal, k) for goal in range(25) for k in range(1, 5)])
+    assert np.all(restarts >= model.q_min) and np.all(restarts <= model.q_max)
+    assert np.all(np.ptp(restarts, axis=0) > 0.8 * (model.q_max - model.q_min))  # spread over the range
+
+
+def test_random_reach_goals_avoid_the_joint_limit_band(model) -> None:
+    band = scenarios.limit_band(model)
+    assert band == pytest.approx(0.1)  # the standard stack's JointLimitTask margin
+    scenario = scenarios.build("random-reach", model, ScenarioOptions(reach_count=50))
+    rng = np.random.default_rng(0)  # the builder's draws: the starts, then the goals' unit-cube samples
+    rng.random((50, model.nq))
+    goal_q = model.q_min + band + (model.q_max - model.q_min - 2 * band) * rng.random((50, model.nq))
+    for q, goal in zip(goal_q, scenario.goals, strict=True):  # each goal is the FK of q in the narrowed range
+        model.update(q)
+        assert np.allclose(pose_error(goal, model.frame_pose(scenario.frame)), 0.0, atol=1e-12)
+
+
 def test_random_reach_counts(model) -> None:
     assert len(scenarios.build("random-reach", model, ScenarioOptions(quick=True)).goals) == 40
     with pytest.raises(ValueError):
