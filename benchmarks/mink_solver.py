@@ -11,7 +11,8 @@ taskctl                                     mink
                                             reference pose pushed ahead by ``twist/K`` so that mink's
                                             ``v = (K·dt/dt)·e`` becomes ``v_ref + K·e``, the CLIK law
 ``Posture`` (gain g, weight w)              ``PostureTask`` (cost ``posture_cost·√w``, gain ``min(1, g·dt)``)
-``MinJointVelocity`` + level damping        ``solve_ik``'s Tikhonov ``damping`` (the tracking level's)
+``MinJointVelocity`` + level damping        ``solve_ik``'s Tikhonov ``damping``: the tracking level's
+(uniform + singular, see ``Level``)          damping plus its singular damping (mink damps uniformly)
 ``JointPositionLimits`` (gain g)            ``ConfigurationLimit`` (same gain)
 ``JointVelocityLimits`` (scale s)           ``VelocityLimit`` (``s·v_max`` per joint)
 ``JointLimitTask`` (safety band)            none: mink has no inequality tasks; the hard limits above apply
@@ -117,7 +118,8 @@ class MinkSolver(Solver):
         self._damping = 1e-12
         for index, level in enumerate(stack.levels):
             for task, weight in level.tasks:
-                self._map_task(task, weight, index, level.damping, mj_model, posture_cost)
+                damping = level.damping + level.singular_damping  # (the most the level damps)
+                self._map_task(task, weight, index, damping, mj_model, posture_cost)
         if self._frame_task is None:
             raise ValueError("the stack has no frame-tracking task for mink to follow")
         frame = self._frame_task.frame

@@ -129,11 +129,13 @@ class HQP(Solver):
         """Solve level ``k``: its closed-form step when that is optimal, else its QP; move the cascade's x
         to its optimum and fix what it determined (if ``fix``). Returns the index of the backend that solved
         it (0 also for the closed form), None when every backend failed."""
-        damping = max(self.stack.levels[k].damping, _MIN_DAMPING)
+        level = self.stack.levels[k]
+        damping = max(level.damping, _MIN_DAMPING)
+        singular = (level.singular_damping, level.singular_threshold)
         joint_c = rows.joint_c
         args = (layout.buffer, layout.weights, layout.table, k)
         status = kernels.solve_level(
-            *args, damping, joint_c, self.closed_form, fix, self.tolerance, self.rank_tolerance,
+            *args, damping, singular, joint_c, self.closed_form, fix, self.tolerance, self.rank_tolerance,
             work.floats, work.ints,
         )  # fmt: skip
         if status == kernels.SOLVED:

@@ -114,6 +114,7 @@ def solve_level(
     table: np.ndarray,
     k: int,
     damping: float,
+    singular: tuple[float, float],
     joint_c: bool,
     closed_form: bool,
     fix: bool,
@@ -127,8 +128,9 @@ def solve_level(
 
     The closed-form step minimises ``½ Σ w‖E·x − b‖² + ½ λ‖x‖²`` over ``x + Z·dz`` (Cholesky), ignoring
     the level's inequality rows; it is optimal when the result satisfies them, the box and the fixed rows
-    (within ``tol``). A level of one joint-space inequality task (``joint_c``) while only the box is fixed
-    is solved joint by joint instead (see :func:`_joint_level`)."""
+    (within ``tol``). ``singular`` is ``(λ_s², ε)`` of :func:`_damp_singular_directions` (λ_s² = 0: off).
+    A level of one joint-space inequality task (``joint_c``) while only the box is fixed is solved joint by
+    joint instead (see :func:`_joint_level`)."""
     x, lo, hi, grad, dz, candidate, Z, Z_next, H, L, Q, G, G_lo, G_hi, Ez, A = views(ws, wi)
     r, identity = wi[FREE], wi[IDENTITY] == 1
     if r == 0:
@@ -139,6 +141,10 @@ def solve_level(
         return SOLVED
     _project(E, Z, r, identity, Ez)
     ok = _normal_equations(E, b, ew, Ez, x, Z, r, identity, damping, H, grad)
+    if ok and singular[0] > 0.0 and E.shape[0]:
+        _damp_singular_directions(
+            Ez[: E.shape[0]], ew, x, Z, r, identity, damping, singular, H, grad, L, Q, candidate
+        )
     if ok and closed_form:
         ok = _cholesky_solve(H[:r, :r], L[:r, :r], grad[:r], dz[:r])
     if not (ok and closed_form):
@@ -278,6 +284,137 @@ def _normal_equations(
     for i in range(r):
         total += grad[i] + H[i, i]
     return np.isfinite(total)
+
+
+@njit(cache=True)
+def _damp_singular_directions(
+    Ez: np.ndarray,
+    ew: np.ndarray,
+    x: np.ndarray,
+    Z: np.ndarray,
+    r: int,
+    identity: bool,
+    damping: float,
+    singular: tuple[float, float],
+    H: np.ndarray,
+    grad: np.ndarray,
+    M: np.ndarray,
+    V: np.ndarray,
+    Zx: np.ndarray,
+) -> None:
+    """Add ``λ_s²·(1 − σ²/ε²)²·(v·(Zᵀx + dz))²/2`` to the level's objective for every right singular
+    direction ``v`` of ``J = W^½·Ez`` whose singular value σ is below ε (``singular = (λ_s², ε)``): damping
+    where the rows are nearly singular, and only there (the full λ_s² at σ = 0, nothing from σ = ε on).
+
+    A bound checks first, cheaply, that no σ is below ε (``σ_min² ≥ 1/trace((J·Jᵀ)⁻¹)``, Cholesky); only
+    otherwise are the singular directions computed (Jacobi eigen-decomposition of ``JᵀJ``). Uses ``M``,
+    ``V`` (r×r or larger) and ``Zx`` (r or longer) as scratch."""
+    strength, threshold = singular
+    m = Ez.shape[0]
+    k = min(m, r)  # the singular values of the row space
+    if _smallest_eigenvalue_bound(Ez, ew, r, damping, H, M, V) >= threshold * threshold:
+        return
+    for i in range(r):
+        for j in range(r):
+            M[i, j] = H[i, j] - (damping if i == j else 0.0)
+    _symmetric_eigen(M[:r, :r], V[:r, :r])
+    order = np.argsort(np.diag(M[:r, :r]))[::-1]
+    for i in range(r):
+        Zx[i] = x[i] if identity else _column_dot(Z, i, x)
+    for index in order[:k]:
+        s2 = max(M[index, index], 0.0)
+        if s2 >= threshold * threshold:
+            continue
+        weight = strength * (1.0 - s2 / (threshold * threshold)) ** 2
+        along = 0.0
+        for i in range(r):
+            along += V[i, index] * Zx[i]
+        for i in range(r):
+            grad[i] -= weight * V[i, index] * along
+            for j in range(r):
+                H[i, j] += weight * V[i, index] * V[j, index]
+
+
+@njit(cache=True)
+def _smallest_eigenvalue_bound(
+    Ez: np.ndarray, ew: np.ndarray, r: int, damping: float, H: np.ndarray, M: np.ndarray, L: np.ndarray
+) -> float:
+    """A lower bound on the smallest squared singular value of the row space of ``J = W^½·Ez``:
+    ``1/trace(G⁻¹)`` of its Gram matrix G (``J·Jᵀ`` when it has at most r rows, else ``JᵀJ = H − λI``);
+    0 when G is singular."""
+    m = Ez.shape[0]
+    k = min(m, r)
+    for i in range(k):
+        for j in range(i + 1):
+            if m <= r:
+                value = 0.0
+                for c in range(r):
+                    value += Ez[i, c] * Ez[j, c]
+                value *= np.sqrt(ew[i] * ew[j])
+            else:
+                value = H[i, j] - (damping if i == j else 0.0)
+            M[i, j] = M[j, i] = value
+    G, F = M[:k, :k], L[:k, :k]
+    for j in range(k):  # Cholesky G = F·Fᵀ
+        pivot = G[j, j]
+        for p in range(j):
+            pivot -= F[j, p] * F[j, p]
+        if not pivot > 0.0:
+            return 0.0
+        F[j, j] = np.sqrt(pivot)
+        for i in range(j + 1, k):
+            value = G[i, j]
+            for p in range(j):
+                value -= F[i, p] * F[j, p]
+            F[i, j] = value / F[j, j]
+    trace = 0.0  # trace(G⁻¹) = ‖F⁻¹‖²_F, column by column of F⁻¹ (forward substitution)
+    for column in range(k):
+        for i in range(column, k):
+            value = 1.0 if i == column else 0.0
+            for p in range(column, i):
+                value -= F[i, p] * G[p, column]  # (G's lower part holds F⁻¹'s column, above: G)
+            G[i, column] = value / F[i, i]
+            trace += G[i, column] * G[i, column]
+    return 1.0 / trace
+
+
+@njit(cache=True)
+def _symmetric_eigen(A: np.ndarray, V: np.ndarray) -> None:
+    """Cyclic Jacobi eigen-decomposition of a symmetric A (overwritten: its diagonal ends holding the
+    eigenvalues) with the eigenvectors in the columns of V."""
+    r = A.shape[0]
+    V[:, :] = 0.0
+    for i in range(r):
+        V[i, i] = 1.0
+    scale = 0.0
+    for i in range(r):
+        for j in range(r):
+            scale += A[i, j] * A[i, j]
+    for _ in range(50):
+        off = 0.0
+        for p in range(r):
+            for q in range(p + 1, r):
+                off += A[p, q] * A[p, q]
+        if off <= 1e-30 * scale:
+            return
+        for p in range(r - 1):
+            for q in range(p + 1, r):
+                apq = A[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (A[q, q] - A[p, p]) / (2.0 * apq)
+                t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                c = 1.0 / np.sqrt(t * t + 1.0)
+                s = t * c
+                for i in range(r):  # A ← A·R, then Rᵀ·A, V ← V·R
+                    aip, aiq = A[i, p], A[i, q]
+                    A[i, p], A[i, q] = c * aip - s * aiq, s * aip + c * aiq
+                for i in range(r):
+                    api, aqi = A[p, i], A[q, i]
+                    A[p, i], A[q, i] = c * api - s * aqi, s * api + c * aqi
+                for i in range(r):
+                    vip, viq = V[i, p], V[i, q]
+                    V[i, p], V[i, q] = c * vip - s * viq, s * vip + c * viq
 
 
 @njit(cache=True)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from taskctl.task import Limit, Rows, State, Task
+from taskctl.task import Limit, State, Task
 
 TaskEntry = Task | tuple[Task, float]
 
@@ -19,15 +19,18 @@ class Level:
     Attributes:
         tasks: ``(task, weight)`` pairs (a tuple: a level is changed by giving it new pairs, which solvers
             notice); weights are positive and multiply the task's squared residual.
-        damping: weight of ``‖qdot‖²`` added to the level's objective (singularity robustness) [(rad/s)⁻²].
+        damping: weight λ² of ``‖qdot‖²`` added to the level's objective [(rad/s)⁻²].
+        singular_damping: weight λ_s² of extra damping along the directions where the level's weighted
+            equality rows (in the higher levels' null space) are nearly singular: ``λ_s²·(1 − σ²/ε²)²`` along
+            each right singular direction of singular value σ < ε, none elsewhere [(rad/s)⁻²] (0: off).
+        singular_threshold: ε, the singular value below which that damping starts (units of the rows per
+            rad/s; for a pose task m/rad and rad/rad).
     """
 
     tasks: tuple[tuple[Task, float], ...]
     damping: float = 1e-6
-
-    def rows(self, state: State) -> list[tuple[Rows, float]]:
-        """Each task's rows at this tick with its weight."""
-        return [(task.rows(state), weight) for task, weight in self.tasks]
+    singular_damping: float = 0.0
+    singular_threshold: float = 0.02
 
 
 class Stack:
@@ -43,7 +46,8 @@ class Stack:
     Args:
         levels: one sequence per level, each entry a task (weight 1) or a ``(task, weight)`` pair.
         limits: hard velocity-bound limits, intersected into one box every level respects.
-        damping: damping of every level, a single value or one per level.
+        damping, singular_damping, singular_threshold: of every level (see :class:`Level`), a single value
+            or one per level.
     """
 
     def __init__(
@@ -51,15 +55,19 @@ class Stack:
         levels: Sequence[Iterable[TaskEntry]],
         limits: Iterable[Limit] = (),
         damping: float | Sequence[float] = 1e-6,
+        singular_damping: float | Sequence[float] = 0.0,
+        singular_threshold: float | Sequence[float] = 0.02,
     ) -> None:
         if len(levels) == 0:
             raise ValueError("a stack needs at least one level")
-        dampings = [float(damping)] * len(levels) if np.isscalar(damping) else [float(d) for d in damping]
-        if len(dampings) != len(levels):
-            raise ValueError(f"{len(dampings)} damping values for {len(levels)} levels")
-        if any(not np.isfinite(d) or d < 0 for d in dampings):
-            raise ValueError(f"damping must be finite and non-negative, got {dampings}")
-        self.levels = [Level(tuple(map(_entry, lvl)), d) for lvl, d in zip(levels, dampings, strict=True)]
+        count = len(levels)
+        dampings = zip(
+            _per_level(damping, count, "damping"),
+            _per_level(singular_damping, count, "singular_damping"),
+            _per_level(singular_threshold, count, "singular_threshold", positive=True),
+            strict=True,
+        )
+        self.levels = [Level(tuple(map(_entry, lvl)), *d) for lvl, d in zip(levels, dampings, strict=True)]
         if any(not lvl.tasks for lvl in self.levels):
             raise ValueError("every level needs at least one task")
         self.limits = list(limits)
@@ -101,6 +109,17 @@ class Stack:
     def __repr__(self) -> str:
         levels = "; ".join(", ".join(f"{t.name}×{w:g}" for t, w in lvl.tasks) for lvl in self.levels)
         return f"Stack(limits={[lim.name for lim in self.limits]}, levels=[{levels}])"
+
+
+def _per_level(value: float | Sequence[float], count: int, label: str, positive: bool = False) -> list[float]:
+    """One finite, non-negative (or positive) value per level, from one value or one per level."""
+    values = [float(value)] * count if np.isscalar(value) else [float(v) for v in value]
+    if len(values) != count:
+        raise ValueError(f"{len(values)} {label} values for {count} levels")
+    if any(not np.isfinite(v) or v < 0 or (positive and v == 0) for v in values):
+        kind = "positive" if positive else "non-negative"
+        raise ValueError(f"{label} must be finite and {kind}, got {values}")
+    return values
 
 
 def _entry(entry: TaskEntry) -> tuple[Task, float]:

@@ -23,7 +23,9 @@ def standard_stack(
     min_velocity_weight: float = 1e-2,
     margin: float = 0.1,
     limit_gain: float = 0.5,
-    damping: float | Sequence[float] = 2e-4,
+    damping: float | Sequence[float] = 2e-5,
+    singular_damping: float | Sequence[float] = 2e-4,
+    singular_threshold: float = 0.02,
 ) -> Stack:
     """Hard position and velocity limits; level 0 ``JointLimitTask``; level 1 ``FramePose`` of each frame;
     level 2 ``Posture`` (toward ``q_posture``, default ``model.neutral()``) + ``MinJointVelocity``.
@@ -38,10 +40,12 @@ def standard_stack(
         tracking_gain: CLIK gain [1/s]; posture_gain: posture rate [1/s].
         min_velocity_weight: weight of ``MinJointVelocity`` relative to ``Posture`` (weight 1).
         margin: joint-limit band [rad]; limit_gain: fraction of a limit distance closed per period.
-        damping: per-level damping (three values) or one for all levels [(rad/s)⁻²]. The default 2e-4 keeps
-            the HQP robust when the arm passes the stretched-elbow singularity (with 1e-6 the ``singularity``
-            benchmark ended 84 mm off; with 2e-4, 3.9 mm) at a small tracking bias near the workspace boundary
-            (``retract``: 0.74 mm worst error instead of 0.60 mm).
+        damping: per-level damping (three values) or one for all levels [(rad/s)⁻²].
+        singular_damping, singular_threshold: extra damping along the directions whose singular value is
+            below the threshold (see :class:`taskctl.stack.Level`) [(rad/s)⁻²], [m/rad]. The defaults keep
+            the HQP robust through the stretched-elbow singularity (with a uniform 1e-6 the ``singularity``
+            benchmark ended 84 mm off; with these, 3.9 mm) without biasing the tracking where the arm is
+            far from it (a uniform 2e-4, as robust, gave 0.39 mm RMS on ``retract``; these 0.31 mm).
     """
     frames = (frame,) if isinstance(frame, str) else tuple(frame)
     for name in frames:
@@ -55,4 +59,6 @@ def standard_stack(
             [Posture(q_pref, gain=posture_gain), (MinJointVelocity(), min_velocity_weight)],
         ],
         damping=damping,
+        singular_damping=singular_damping,
+        singular_threshold=singular_threshold,
     )

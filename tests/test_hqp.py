@@ -17,7 +17,7 @@ from taskctl import Limit, Rows, Stack, State, Status, Task
 from taskctl.backends import Backend
 from taskctl.controller import Controller
 from taskctl.hqp import HQP
-from tasks import standard_stack
+from tasks import FramePose, standard_stack
 
 # The oracle reports its non-optimal Clarabel terminations itself (see solve_tightly).
 pytestmark = pytest.mark.filterwarnings("ignore:Clarabel.rs terminated:UserWarning")
@@ -391,3 +391,30 @@ def test_a_level_optimum_on_the_box_after_a_regularised_retry_is_not_a_failure()
         assert np.all(step.qdot >= -model.v_max) and np.all(step.qdot <= model.v_max)
         q = step.q_next
     assert controller.failures == 0
+
+
+@pytest.mark.parametrize(("threshold", "damped"), [(0.02, False), (0.05, True)])
+def test_singular_damping_acts_only_below_its_threshold(threshold: float, damped: bool) -> None:
+    """At q = 0 (the stretched arm) the gripper's smallest singular value is 0.024: the singular damping
+    changes the command only when its threshold lies above that, and then damps it."""
+    model = baxter.load("left")
+    q = model.neutral()
+    model.update(q)
+    assert np.linalg.svd(model.frame_jacobian("left_gripper"), compute_uv=False)[-1] == pytest.approx(
+        0.0243, abs=1e-3
+    )
+    target = model.frame_pose("left_gripper")
+    target.translation = target.translation + np.array([0.01, 0.0, 0.0])  # along the stretched arm
+    qdots = []
+    for singular_damping in (0.0, 1e-3):
+        task = FramePose("left_gripper", gain=10.0)
+        task.set_target(target)
+        stack = Stack([[task]], damping=1e-9, singular_damping=singular_damping, singular_threshold=threshold)
+        solution = HQP(stack).solve(State(model, q, np.zeros(7), 0.01))
+        assert solution.ok
+        qdots.append(solution.qdot)
+    undamped, with_damping = qdots
+    if damped:
+        assert np.linalg.norm(with_damping) < 0.9 * np.linalg.norm(undamped)
+    else:
+        np.testing.assert_allclose(with_damping, undamped, rtol=1e-12, atol=1e-12)

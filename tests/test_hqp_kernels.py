@@ -76,3 +76,92 @@ def test_finish_clamps_and_reports_the_excess() -> None:
     kernels.views(floats, ints)[0][0] = np.nan
     assert kernels.finish(floats, ints, -np.ones(n), np.ones(n), out) == np.inf
     assert np.isfinite(out).all()
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 14), st.integers(0, 2**31))
+def test_jacobi_eigen_matches_numpy(r: int, seed: int) -> None:
+    M = np.random.default_rng(seed).normal(size=(r, r))
+    A = M @ M.T
+    work, V = A.copy(), np.empty((r, r))
+    kernels._symmetric_eigen(work, V)
+    values = np.diag(work)
+    np.testing.assert_allclose(np.sort(values), np.linalg.eigvalsh(A), atol=1e-9 * max(1.0, np.abs(A).max()))
+    np.testing.assert_allclose(V @ np.diag(values) @ V.T, A, atol=1e-9 * max(1.0, np.abs(A).max()))
+    np.testing.assert_allclose(V.T @ V, np.eye(r), atol=1e-12)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 8), st.integers(1, 9), st.integers(0, 2**31))
+def test_the_singular_value_bound_is_a_lower_bound_within_a_factor_of_the_rank(
+    m: int, r: int, seed: int
+) -> None:
+    rng = np.random.default_rng(seed)
+    Ez, ew = rng.normal(size=(m, r)), rng.uniform(0.5, 2.0, size=m)
+    J = np.sqrt(ew)[:, None] * Ez
+    smallest = np.linalg.svd(J, compute_uv=False)[min(m, r) - 1] ** 2
+    damping = 1e-3
+    H = J.T @ J + damping * np.eye(r)
+    bound = kernels._smallest_eigenvalue_bound(Ez, ew, r, damping, H, np.empty((9, 9)), np.empty((9, 9)))
+    assert bound <= smallest * (1 + 1e-9) + 1e-15
+    assert bound >= smallest / min(m, r) * (1 - 1e-9)
+
+
+def damped_normal_equations(J: np.ndarray, damping: float, strength: float, eps: float) -> np.ndarray:
+    """The oracle: ``JᵀJ + λI + Σ_{σ<ε} λ_s²(1 − σ²/ε²)² v vᵀ`` from numpy's SVD (row-space directions)."""
+    _, s, Vt = np.linalg.svd(J)
+    H = J.T @ J + damping * np.eye(J.shape[1])
+    for sigma, v in zip(s, Vt, strict=False):
+        if sigma < eps:
+            H += strength * (1 - sigma**2 / eps**2) ** 2 * np.outer(v, v)
+    return H
+
+
+@pytest.mark.parametrize("sigma", [1e-6, 1e-4, 0.01, 0.019, 0.5])
+def test_singular_directions_are_damped_as_the_svd_says(sigma: float) -> None:
+    rng = np.random.default_rng(3)
+    U, _ = np.linalg.qr(rng.normal(size=(6, 6)))
+    V, _ = np.linalg.qr(rng.normal(size=(7, 7)))
+    s = np.array([2.0, 1.7, 1.5, 0.4, 0.3, sigma])
+    J = U @ np.diag(s) @ V[:, :6].T  # 6×7, its smallest row-space singular value is sigma
+    H, grad = damp(J, np.zeros(7))
+    np.testing.assert_allclose(H, damped_normal_equations(J, *SINGULAR), atol=1e-10)
+    np.testing.assert_array_equal(grad, 0.0)  # (x = 0: nothing to damp away)
+
+
+SINGULAR = (1e-6, 2e-4, 0.02)  # damping λ², singular damping λ_s², threshold ε
+
+
+def damp(J: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """H and grad of a level with rows J (unit weights, Z = I, b = 0) after the singular damping."""
+    damping, strength, eps = SINGULAR
+    r = J.shape[1]
+    H, grad = J.T @ J + damping * np.eye(r), -J.T @ (J @ x) - damping * x
+    scratch = [np.empty((r, r)), np.empty((r, r)), np.empty(r)]
+    kernels._damp_singular_directions(
+        J, np.ones(len(J)), x, np.eye(r), r, True, damping, (strength, eps), H, grad, *scratch
+    )
+    return H, grad
+
+
+def test_an_exactly_singular_direction_gets_the_full_damping() -> None:
+    rng = np.random.default_rng(4)
+    J = rng.normal(size=(6, 7))
+    J[5] = J[4]  # rank 5: one row-space singular value is 0, besides the structural null direction
+    H, _ = damp(J, np.zeros(7))
+    extra = H - (J.T @ J + SINGULAR[0] * np.eye(7))
+    assert np.trace(extra) == pytest.approx(SINGULAR[1], rel=1e-9)  # one direction, fully damped
+    assert np.linalg.eigvalsh(extra).min() > -1e-12
+    null = np.linalg.svd(J)[2][-2:]  # the 2-D null space of J: the damped direction lies in it
+    P = null.T @ null
+    np.testing.assert_allclose(P @ extra @ P, extra, atol=1e-12)
+
+
+def test_singular_damping_pulls_the_velocity_along_the_direction_toward_zero() -> None:
+    rng = np.random.default_rng(5)
+    U, _ = np.linalg.qr(rng.normal(size=(6, 6)))
+    V, _ = np.linalg.qr(rng.normal(size=(7, 7)))
+    J = U @ np.diag([2.0, 1.7, 1.5, 0.4, 0.3, 1e-6]) @ V[:, :6].T
+    x = V[:, 5]  # along the singular direction
+    H, grad = damp(J, x)
+    assert grad @ x == pytest.approx(-(1e-12 + SINGULAR[0] + SINGULAR[1]), rel=1e-6)

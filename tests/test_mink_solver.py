@@ -66,7 +66,7 @@ def test_solve_equals_a_direct_mink_call(model) -> None:
         mink.ConfigurationLimit(mj, gain=0.5),
         mink.VelocityLimit(mj, dict(zip(model.joint_names, model.v_max, strict=True))),
     ]
-    damping = stack.levels[1].damping  # the tracking level's
+    damping = stack.levels[1].damping + stack.levels[1].singular_damping  # the tracking level's, at most
     expected = mink.solve_ik(configuration, [frame, posture], DT, "daqp", damping=damping, limits=limits)
     np.testing.assert_allclose(solution.qdot, expected, atol=1e-9)
 
