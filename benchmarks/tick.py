@@ -159,21 +159,28 @@ def level_stack(model: RobotModel, levels: int) -> Stack:
 
 
 def configurations(ticks: int) -> dict[str, Config]:
-    """Every timed configuration: name -> (prepare, tick)."""
-    left = baxter.load("left")
-    trajectory = record(left, ("left_gripper",), ticks)
-    both = baxter.load("both")
-    trajectory_both = record(both, ("left_gripper", "right_gripper"), ticks)
+    """Every timed configuration: name -> (prepare, tick). Each has its own robot model, so that every tick
+    pays its forward kinematics (a model shared by configurations would compute them for the first only)."""
+    trajectory = record(baxter.load("left"), ("left_gripper",), ticks)
+    trajectory_both = record(baxter.load("both"), ("left_gripper", "right_gripper"), ticks)
+
+    def standard(**options: object) -> Config:
+        left = baxter.load("left")
+        return hqp_tick(left, standard_stack(left), trajectory, **options)
+
     configs: dict[str, Config] = {}
     for backend in ("daqp", "proxqp", "osqp"):
-        configs[f"hqp-{backend}"] = hqp_tick(left, standard_stack(left), trajectory, backend=backend)
-    configs["hqp-daqp-qp-only"] = hqp_tick(left, standard_stack(left), trajectory, closed_form=False)
-    configs["mink-daqp"] = mink_tick(left, trajectory)
+        configs[f"hqp-{backend}"] = standard(backend=backend)
+    configs["hqp-daqp-qp-only"] = standard(closed_form=False)
+    configs["mink-daqp"] = mink_tick(baxter.load("left"), trajectory)
     for levels in range(1, 7):
+        left = baxter.load("left")
         configs[f"levels-{levels}"] = hqp_tick(left, level_stack(left, levels), trajectory)
-    configs["dof-7"] = hqp_tick(left, standard_stack(left), trajectory)
-    stack_both = standard_stack(both, ("left_gripper", "right_gripper"))
-    configs["dof-14"] = hqp_tick(both, stack_both, trajectory_both)
+    configs["dof-7"] = standard()
+    both = baxter.load("both")
+    configs["dof-14"] = hqp_tick(
+        both, standard_stack(both, ("left_gripper", "right_gripper")), trajectory_both
+    )
     return configs
 
 

@@ -3,7 +3,8 @@
 Conventions:
 - The rotation error of a reference ``R_ref`` w.r.t. the current ``R_cur`` is the rotation vector (log map) of
   ``R_ref · R_curᵀ``, expressed in the base frame [rad]. Commanding ``ω = ω_ref + K·ρ`` turns the frame toward
-  the reference. It is computed with Pinocchio's ``log3``, exact at 0 and near π (no arccos of the trace).
+  the reference. It is computed (compiled: every tracking task needs it at every tick) through the unit
+  quaternion, exact at 0 and near π (no arccos of the trace).
 - The pose error is ``[p_ref − p; ρ]`` (6,), base frame [m; rad].
 - Quaternions are ``(w, x, y, z)``, unit; they appear at the edges only.
 """
@@ -12,19 +13,60 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
 
 def rotation_error(R_ref: np.ndarray, R_cur: np.ndarray) -> np.ndarray:
     """Rotation vector (3,) of ``R_ref · R_curᵀ`` in the base frame [rad], norm in [0, π]."""
-    return pin.log3(R_ref @ R_cur.T)
+    out = np.empty(3)
+    _rotation_error(np.asarray(R_ref, dtype=float), np.asarray(R_cur, dtype=float), out)
+    return out
 
 
 def pose_error(ref: pin.SE3, cur: pin.SE3) -> np.ndarray:
     """``[p_ref − p_cur; rotation_error(R_ref, R_cur)]`` (6,), base frame [m; rad]."""
     error = np.empty(6)
-    np.subtract(ref.translation, cur.translation, out=error[:3])
-    error[3:] = pin.log3(ref.rotation.dot(cur.rotation.T))
+    pose_error_into(ref.rotation, ref.translation, cur.rotation, cur.translation, error)
     return error
+
+
+@njit(cache=True)
+def pose_error_into(
+    R_ref: np.ndarray, p_ref: np.ndarray, R_cur: np.ndarray, p_cur: np.ndarray, out: np.ndarray
+) -> None:
+    """:func:`pose_error` from rotations (3×3) and translations (3,) [m], into ``out`` (6,) [m; rad]."""
+    for i in range(3):
+        out[i] = p_ref[i] - p_cur[i]
+    _rotation_error(R_ref, R_cur, out[3:])
+
+
+@njit(cache=True)
+def _rotation_error(R_ref: np.ndarray, R_cur: np.ndarray, out: np.ndarray) -> None:
+    """The log map of ``R = R_ref · R_curᵀ`` into ``out`` (3,) [rad]: its unit quaternion by Shepperd's
+    method (from the largest of the trace and the diagonal, so no square root of a small number), then the
+    angle ``2·atan2(‖v‖, w)`` with ``w ≥ 0``: exact at 0 and near π alike (no arccos of the trace)."""
+    R = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = R_ref[i, 0] * R_cur[j, 0] + R_ref[i, 1] * R_cur[j, 1] + R_ref[i, 2] * R_cur[j, 2]
+    trace = R[0, 0] + R[1, 1] + R[2, 2]
+    if trace >= R[0, 0] and trace >= R[1, 1] and trace >= R[2, 2]:
+        s = 2.0 * np.sqrt(max(1.0 + trace, 0.0))
+        w, x, y, z = 0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s
+    elif R[0, 0] >= R[1, 1] and R[0, 0] >= R[2, 2]:
+        s = 2.0 * np.sqrt(max(1.0 + R[0, 0] - R[1, 1] - R[2, 2], 0.0))
+        w, x, y, z = (R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s
+    elif R[1, 1] >= R[2, 2]:
+        s = 2.0 * np.sqrt(max(1.0 + R[1, 1] - R[0, 0] - R[2, 2], 0.0))
+        w, x, y, z = (R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s
+    else:
+        s = 2.0 * np.sqrt(max(1.0 + R[2, 2] - R[0, 0] - R[1, 1], 0.0))
+        w, x, y, z = (R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    norm = np.sqrt(x * x + y * y + z * z)
+    scale = 2.0 * np.arctan2(norm, w) / norm if norm > 0.0 else 0.0
+    out[0], out[1], out[2] = scale * x, scale * y, scale * z
 
 
 def quat_to_matrix(quat_wxyz: np.ndarray) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from enum import Enum
@@ -61,7 +62,7 @@ class Solution:
     @property
     def ok(self) -> bool:
         """True when the solve succeeded and qdot is finite."""
-        return self.status is Status.OK and bool(np.isfinite(self.qdot).all())
+        return self.status is Status.OK and math.isfinite(self.qdot.sum())  # (a NaN or ±inf entry: not)
 
     @classmethod
     def failed(cls, n: int, solver: str, message: str, time_us: float = 0.0) -> Solution:

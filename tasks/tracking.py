@@ -12,8 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
-from taskctl.geometry import pose_error
+from taskctl.geometry import pose_error_into
 from taskctl.model import RobotModel
 from taskctl.reference import Reference
 from taskctl.task import Rows, State, Task
@@ -118,9 +119,17 @@ class FrameTarget(Task):
 
     def error(self, model: RobotModel) -> np.ndarray:
         """Full (6,) pose error ``[p_ref − p; ρ]`` of the frame at the model's last update [m; rad]."""
-        if self.target is None:
+        error = np.empty(6)
+        self._error_into(model, error)
+        return error
+
+    def _error_into(self, model: RobotModel, out: np.ndarray) -> None:
+        """:meth:`error` into ``out`` (6,)."""
+        target = self.target
+        if target is None:
             raise RuntimeError(f"{self.name}: no target set (call set_target or set_target_from_model)")
-        return pose_error(self.target, model.data.oMf[model.frame_id(self.frame)])
+        current = model.data.oMf[model.frame_id(self.frame)]
+        pose_error_into(target.rotation, target.translation, current.rotation, current.translation, out)
 
     def _masked_rows(self, J: np.ndarray, desired: np.ndarray, error: np.ndarray) -> Rows:
         """Equality rows ``J·qdot = desired`` restricted to the mask, with error and feed-forward metadata."""
@@ -155,19 +164,28 @@ class FramePose(FrameTarget):
         J = state.model.frame_jacobian(self.frame)
         if out.A.shape[1] != J.shape[1] or not out.A.flags.writeable:
             return False  # (another model; or a 6-joint Jacobian that was the identity)
-        desired = self._desired(self.error(state.model))
         rows = self._rows
         if rows is None:
             out.A[:] = J
-            out.lower[:] = desired
+            self._error_into(state.model, out.lower)
+            _clik(self.twist, self._gain, out.lower, out.lower)
         else:
             np.take(J, rows, axis=0, out=out.A)
-            np.take(desired, rows, out=out.lower)
+            np.take(self._desired(self.error(state.model)), rows, out=out.lower)
         return True
 
     def _desired(self, error: np.ndarray) -> np.ndarray:
         """``v_ref + K·e`` (6,) [m/s; rad/s]."""
-        return self.twist + self._gain * error
+        desired = np.empty(6)
+        _clik(self.twist, self._gain, error, desired)
+        return desired
+
+
+@njit(cache=True)
+def _clik(twist: np.ndarray, gain: np.ndarray, error: np.ndarray, out: np.ndarray) -> None:
+    """The first-order CLIK rate ``out = v_ref + K·e`` (6,) [m/s; rad/s] (``out`` may be ``error``)."""
+    for i in range(6):
+        out[i] = twist[i] + gain[i] * error[i]
 
 
 @dataclass(eq=False)

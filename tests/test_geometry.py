@@ -84,3 +84,10 @@ def test_quat_to_matrix_normalises_and_rejects_bad_input() -> None:
         matrix_to_quat(2.0 * np.eye(3))
     with pytest.raises(ValueError):
         matrix_to_quat(np.diag([1.0, 1.0, -1.0]))
+
+
+def test_rotation_error_matches_pinocchio_log3() -> None:
+    rng = np.random.default_rng(11)
+    refs, curs = Rotation.random(500, random_state=rng).as_matrix(), Rotation.random(500, random_state=rng)
+    for R_ref, R_cur in zip(refs, curs.as_matrix(), strict=True):
+        np.testing.assert_allclose(rotation_error(R_ref, R_cur), pin.log3(R_ref @ R_cur.T), atol=1e-12)
