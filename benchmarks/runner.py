@@ -30,6 +30,7 @@ tick-time keys over every tick of every attempt. Every case also has ``job_wall_
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -129,7 +130,8 @@ class Rig:
         step = self.controller.step(q, t)
         log.tick_us[k] = (time.perf_counter() - start) * 1e6
         lower, upper = self.stack.bounds(State(self.model, q, step.qdot, step.dt, t))
-        log.raw_excess[k] = max(np.max(step.solution.qdot - upper), np.max(lower - step.solution.qdot), 0.0)
+        raw = step.solution.qdot
+        log.raw_excess[k] = max(np.maximum(raw - upper, lower - raw).max(), 0.0)
         self.sim.apply(step.q_next, step.qdot, t)
         log.record(k, t, ref, error, q, step)
 
@@ -362,9 +364,10 @@ def _attempt(
 
 def _normalised_error(error: np.ndarray, scenario: ReachScenario) -> float:
     """The larger of the position and orientation errors, each over its tolerance (≤ 1: converged)."""
+    position, rotation = error[:3], error[3:]
     return max(
-        float(np.linalg.norm(error[:3])) / scenario.pos_tol,
-        float(np.linalg.norm(error[3:])) / scenario.rot_tol,
+        math.sqrt(position.dot(position)) / scenario.pos_tol,
+        math.sqrt(rotation.dot(rotation)) / scenario.rot_tol,
     )
 
 
