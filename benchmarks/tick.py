@@ -185,13 +185,16 @@ def configurations(ticks: int) -> dict[str, Config]:
 
 
 def measure(configs: dict[str, Config], iterations: int, warmup: int) -> dict[str, list[float]]:
-    """Round-robin timing: at each tick every configuration runs once, in a rotating order [µs]."""
+    """Round-robin timing [µs]: at each tick every configuration runs once, in an order shuffled anew at
+    every tick (seeded), so that no configuration always follows the same one (and inherits its cache
+    state)."""
     names = list(configs)
     times: dict[str, list[float]] = {name: [] for name in names}
     clock = time.perf_counter
+    rng = np.random.default_rng(0)
     for k in range(warmup + iterations):
-        shift = k % len(names)
-        for name in names[shift:] + names[:shift]:
+        for index in rng.permutation(len(names)):
+            name = names[index]
             prepare, tick = configs[name]
             argument = prepare(k)
             start = clock()

@@ -26,12 +26,13 @@ compiled (:mod:`taskctl.hqp_kernels`); only a level that needs its QP builds it 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 
 import numpy as np
 
 from taskctl import hqp_kernels as kernels
 from taskctl.backends import Backend, make_backend
-from taskctl.hqp_rows import LevelRows, RowLayout
+from taskctl.hqp_rows import RowLayout
 from taskctl.solution import Solution, Solver, Status
 from taskctl.stack import Level, Stack
 from taskctl.task import Rows, State, Task
@@ -100,13 +101,17 @@ class HQP(Solver):
         except ValueError as exc:
             return Solution.failed(n, self.name, str(exc), _elapsed_us(start))
         work = self._work
-        if not kernels.begin(work.floats, work.ints, box_lo, box_hi):
-            return Solution.failed(n, self.name, "the hard limits gave NaN bounds", _elapsed_us(start))
-        times, notes = [], []
-        last = len(layout.levels) - 1
-        for k, rows in enumerate(layout.levels):
-            tick = time.perf_counter()
-            used = self._solve_level(layout, work, k, rows, k < last)
+        qdot, times = np.empty(n), work.times
+        count, first = len(layout.levels), 0
+        notes = []
+        while True:
+            k, clamp = kernels.run(
+                layout.buffer, layout.weights, layout.table, work.settings, first, box_lo, box_hi,
+                self.closed_form, self.tolerance, self.rank_tolerance, work.floats, work.ints, times, qdot,
+            )  # fmt: skip
+            if k < 0:
+                break
+            used = self._qp_level(layout, work, k, k < count - 1)
             if used is None:
                 tried = ", ".join(b.name for b in self._backends[k])
                 return Solution.failed(
@@ -115,35 +120,26 @@ class HQP(Solver):
             if used > 0:
                 backends = self._backends[k]
                 notes.append(f"level {k}: {backends[0].name} failed, solved by {backends[used].name}")
-            times.append((time.perf_counter() - tick) * 1e6)
-        qdot = np.empty(n)
-        if not kernels.finish(work.floats, work.ints, box_lo, box_hi, qdot) <= _BOX_SLACK:
+            first = k + 1
+        if k == kernels.BAD_BOX:
+            return Solution.failed(n, self.name, "the hard limits gave NaN bounds", _elapsed_us(start))
+        if not clamp <= _BOX_SLACK:
             message = "no finite solution within the hard limits"
             return Solution.failed(n, self.name, message, _elapsed_us(start))
-        reports = layout.reports(qdot, max(self.tolerance, 1e-7), times)
+        reports = layout.reports(qdot, max(self.tolerance, 1e-7), times.tolist())
         return Solution(qdot, Status.OK, self.name, reports, _elapsed_us(start), "; ".join(notes))
 
-    def _solve_level(
-        self, layout: RowLayout, work: _Workspace, k: int, rows: LevelRows, fix: bool
-    ) -> int | None:
-        """Solve level ``k``: its closed-form step when that is optimal, else its QP; move the cascade's x
-        to its optimum and fix what it determined (if ``fix``). Returns the index of the backend that solved
-        it (0 also for the closed form), None when every backend failed."""
-        level = self.stack.levels[k]
-        damping = max(level.damping, _MIN_DAMPING)
-        singular = (level.singular_damping, level.singular_threshold)
-        joint_c = rows.joint_c
-        args = (layout.buffer, layout.weights, layout.table, k)
-        status = kernels.solve_level(
-            *args, damping, singular, joint_c, self.closed_form, fix, self.tolerance, self.rank_tolerance,
-            work.floats, work.ints,
-        )  # fmt: skip
-        if status == kernels.SOLVED:
-            return 0
+    def _qp_level(self, layout: RowLayout, work: _Workspace, k: int, fix: bool) -> int | None:
+        """Solve level ``k`` (whose closed-form step was not optimal) by its QP, move the cascade's x to its
+        optimum and fix what it determined (if ``fix``); its time is added to the level's. Returns the index
+        of the backend that solved it, None when every backend failed."""
+        start = time.perf_counter()
         for used, backend in enumerate(self._backends[k]):
             if work.qp_level(layout, k, backend, self.tolerance):
                 if fix:
-                    kernels.fix_level(*args, joint_c, self.rank_tolerance, work.floats, work.ints)
+                    args = (layout.buffer, layout.weights, layout.table, k, self.rank_tolerance)
+                    kernels.fix_level(*args, work.floats, work.ints)
+                work.times[k] += (time.perf_counter() - start) * 1e6
                 return used
         return None
 
@@ -160,7 +156,7 @@ class HQP(Solver):
         rows = _all_rows(levels, state, called)
         layout = self._layout = RowLayout(levels, rows, n)
         layout.fill(levels, rows)  # (a layout always takes the rows it was derived from)
-        self._work = _Workspace(layout)
+        self._work = _Workspace(layout, levels)
         if not layout.valid():
             names = [task.name for task, _ in levels[layout.invalid_level()].tasks]
             raise ValueError(f"non-finite rows in level {names}")
@@ -185,13 +181,18 @@ class _Workspace:
     """The cascade's state for one row layout (see :mod:`taskctl.hqp_kernels`) and one QP buffer per level
     (a backend may keep what it was given until its next call)."""
 
-    def __init__(self, layout: RowLayout) -> None:
+    def __init__(self, layout: RowLayout, levels: Sequence[Level]) -> None:
         table = layout.table
         most_eq = int((table[:, 1] - table[:, 0]).max(initial=0))
         most_in = int((table[:, 3] - table[:, 2]).max(initial=0))
         self.ints = np.zeros(kernels.INT_SIZE, dtype=np.int64)
         self.ints[: kernels.FREE] = layout.n, layout.n_eq, layout.n_in, most_eq, most_in
         self.floats = np.zeros(kernels.workspace_size(layout.n, layout.n_in, most_eq))
+        self.settings = np.array(
+            [[max(lvl.damping, _MIN_DAMPING), lvl.singular_damping, lvl.singular_threshold] for lvl in levels]
+        ).reshape(len(levels), kernels.SETTINGS)
+        self.times = np.zeros(len(levels))
+        """Each level's time of the last solve [µs]."""
         size = kernels.qp_size(layout.n, layout.n_in, most_in)
         self.qps = [np.zeros(size) for _ in table]
         self._problems: list[tuple[tuple[int, int], tuple[np.ndarray, ...]] | None] = [None] * len(table)

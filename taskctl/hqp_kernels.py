@@ -13,8 +13,10 @@ The matrices are small (n ≤ a few dozen), so everything is plain loops: no BLA
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 SOLVED = 0
 """The level's closed-form step was taken (or there was nothing left to move) and fixed."""
@@ -25,7 +27,24 @@ NEEDS_QP = 1
 # inequality rows of one level), then the cascade's counters (free directions r, fixed inequality rows g, Z is
 # the identity).
 N_JOINTS, N_EQUALITY, N_INEQUALITY, LEVEL_EQUALITY, LEVEL_INEQUALITY, FREE, FIXED, IDENTITY = range(8)
-INT_SIZE = 8
+CLOCK = 8  # two slots: the clock's timespec (seconds, nanoseconds)
+INT_SIZE = 10
+
+# Settings of a level, one row each: damping λ², singular damping λ_s², singular threshold ε.
+DAMPING, SINGULAR_DAMPING, SINGULAR_THRESHOLD = range(3)
+SETTINGS = 3
+
+DONE = -1
+"""What :func:`run` returns when every level was solved and ``qdot`` written."""
+BAD_BOX = -2
+"""What :func:`run` returns when the box has a NaN bound or a lower bound above its upper bound."""
+
+
+_CLOCK_ID = getattr(time, "CLOCK_MONOTONIC", None)
+HAS_CLOCK = _CLOCK_ID is not None
+"""Whether level times are measured inside the cascade: with the C library's ``clock_gettime`` and the
+monotonic clock (the one ``time.perf_counter`` reads on Linux); without (Windows), they are NaN."""
+_clock_gettime = types.ExternalFunction("clock_gettime", types.int32(types.int32, types.voidptr))
 
 
 def workspace_size(n: int, n_in: int, m_eq: int) -> int:
@@ -78,8 +97,63 @@ def level_rows(rows: np.ndarray, weights: np.ndarray, table: np.ndarray, k: int,
     return E, b, weights[:n_eq][e0:e1], C, lower, upper, weights[n_eq:][c0:c1]
 
 
+if HAS_CLOCK:
+
+    @njit(cache=True)
+    def _now_us(wi: np.ndarray) -> float:
+        """The monotonic clock [µs] (through the int array's timespec slots)."""
+        _clock_gettime(_CLOCK_ID, wi[CLOCK:].ctypes)
+        return wi[CLOCK] * 1e6 + wi[CLOCK + 1] * 1e-3
+
+else:
+
+    @njit(cache=True)
+    def _now_us(wi: np.ndarray) -> float:
+        """No clock here: level times are NaN."""
+        return np.nan
+
+
 @njit(cache=True)
-def begin(ws: np.ndarray, wi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray) -> bool:
+def run(
+    rows: np.ndarray,
+    weights: np.ndarray,
+    table: np.ndarray,
+    settings: np.ndarray,
+    first: int,
+    box_lo: np.ndarray,
+    box_hi: np.ndarray,
+    closed_form: bool,
+    tol: float,
+    rank_tol: float,
+    ws: np.ndarray,
+    wi: np.ndarray,
+    times: np.ndarray,
+    qdot: np.ndarray,
+) -> tuple:
+    """Run the cascade from level ``first`` (from the box when 0): each level by its closed-form step, and
+    fixed, until one needs its QP. Returns ``(k, 0.0)`` for that level k (its normal equations left in the
+    workspace, see :func:`solve_level`); once every level is solved, ``(DONE, clamp)`` with ``qdot`` = x
+    clamped into the box and the largest clamp [rad/s] (inf when x is not finite); ``(BAD_BOX, 0.0)`` for a
+    box with a NaN bound or crossed bounds. ``times[k]`` gets each level's time [µs] (NaN without a clock)."""
+    if first == 0 and not _begin(ws, wi, box_lo, box_hi):
+        return BAD_BOX, 0.0
+    count = table.shape[0]
+    for k in range(first, count):
+        start = _now_us(wi)
+        level = settings[k]
+        singular = (level[SINGULAR_DAMPING], level[SINGULAR_THRESHOLD])
+        fix = k < count - 1
+        status = solve_level(
+            rows, weights, table, k, level[DAMPING], singular, closed_form, fix, tol, rank_tol, ws, wi
+        )
+        times[k] = _now_us(wi) - start
+        if status == NEEDS_QP:
+            return k, 0.0
+    return DONE, _finish(ws, wi, box_lo, box_hi, qdot)
+
+
+@njit(cache=True)
+def _begin(ws: np.ndarray, wi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray) -> bool:
     """Start a cascade in the box: ``x`` = the point of the box nearest to 0 (the QPs' bounds, widened to
     contain x, keep it then), nothing fixed yet. False when a bound is NaN or ``box_lo > box_hi``."""
     x, lo, hi = views(ws, wi)[:3]
@@ -93,7 +167,7 @@ def begin(ws: np.ndarray, wi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray
 
 
 @njit(cache=True)
-def finish(ws: np.ndarray, wi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, out: np.ndarray) -> float:
+def _finish(ws: np.ndarray, wi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, out: np.ndarray) -> float:
     """``out`` = ``x`` clamped into the box; returns the largest clamp [rad/s] (inf when x is not finite)."""
     x = views(ws, wi)[0]
     worst = 0.0
@@ -115,7 +189,6 @@ def solve_level(
     k: int,
     damping: float,
     singular: tuple[float, float],
-    joint_c: bool,
     closed_form: bool,
     fix: bool,
     tol: float,
@@ -129,15 +202,16 @@ def solve_level(
     The closed-form step minimises ``½ Σ w‖E·x − b‖² + ½ λ‖x‖²`` over ``x + Z·dz`` (Cholesky), ignoring
     the level's inequality rows; it is optimal when the result satisfies them, the box and the fixed rows
     (within ``tol``). ``singular`` is ``(λ_s², ε)`` of :func:`_damp_singular_directions` (λ_s² = 0: off).
-    A level of one joint-space inequality task (``joint_c``) while only the box is fixed is solved joint by
-    joint instead (see :func:`_joint_level`)."""
+    A level whose inequality rows are the joint velocities (``C = I``) while only the box is fixed is solved
+    joint by joint instead (see :func:`_joint_level`)."""
     x, lo, hi, grad, dz, candidate, Z, Z_next, H, L, Q, G, G_lo, G_hi, Ez, A = views(ws, wi)
     r, identity = wi[FREE], wi[IDENTITY] == 1
     if r == 0:
         return SOLVED
     E, b, ew, C, lower, upper, cw = level_rows(rows, weights, table, k, wi)
+    joint_c = _is_identity(C)
     if closed_form and identity and wi[FIXED] == 0 and E.shape[0] == 0 and joint_c:
-        _joint_level(x, lo, hi, lower, upper, cw[0], damping, fix)
+        _joint_level(x, lo, hi, lower, upper, cw, damping, fix)
         return SOLVED
     _project(E, Z, r, identity, Ez)
     ok = _normal_equations(E, b, ew, Ez, x, Z, r, identity, damping, H, grad)
@@ -159,12 +233,24 @@ def solve_level(
 
 
 @njit(cache=True)
+def _is_identity(C: np.ndarray) -> bool:
+    """True when the rows ``C`` are exactly the identity (the joint velocities themselves)."""
+    m, n = C.shape
+    if m != n:
+        return False
+    for i in range(m):
+        for j in range(n):
+            if C[i, j] != (1.0 if i == j else 0.0):
+                return False
+    return True
+
+
+@njit(cache=True)
 def fix_level(
     rows: np.ndarray,
     weights: np.ndarray,
     table: np.ndarray,
     k: int,
-    joint_c: bool,
     rank_tol: float,
     ws: np.ndarray,
     wi: np.ndarray,
@@ -173,7 +259,7 @@ def fix_level(
     x, lo, hi, _, _, _, Z, Z_next, _, _, Q, G, G_lo, G_hi, Ez, A = views(ws, wi)
     E, _, _, C, lower, upper, _ = level_rows(rows, weights, table, k, wi)
     _project(E, Z, wi[FREE], wi[IDENTITY] == 1, Ez)
-    _fix(E, Ez, C, lower, upper, joint_c, rank_tol, x, lo, hi, Z, Z_next, Q, G, G_lo, G_hi, A, wi)
+    _fix(E, Ez, C, lower, upper, _is_identity(C), rank_tol, x, lo, hi, Z, Z_next, Q, G, G_lo, G_hi, A, wi)
 
 
 @njit(cache=True)
@@ -224,16 +310,15 @@ def _joint_level(
     hi: np.ndarray,
     lower: np.ndarray,
     upper: np.ndarray,
-    weight: float,
+    weights: np.ndarray,
     damping: float,
     fix: bool,
 ) -> None:
-    """``x = argmin w·dist(x, [lower, upper])² + λ·x²`` joint by joint: ``w/(w + λ)`` of the point of
-    ``[lower, upper]`` nearest to 0, clamped into the box (the objective is convex in each joint); the box
-    then narrows to ``[lower, upper]`` widened to contain x (if ``fix``)."""
-    shrink = weight / (weight + damping)
+    """``x = argmin Σ w_i·dist(x_i, [lower_i, upper_i])² + λ·‖x‖²`` joint by joint: ``w_i/(w_i + λ)`` of the
+    point of ``[lower_i, upper_i]`` nearest to 0, clamped into the box (the objective is convex in each
+    joint); the box then narrows to ``[lower, upper]`` widened to contain x (if ``fix``)."""
     for i in range(x.shape[0]):
-        value = min(max(lower[i], 0.0), upper[i]) * shrink
+        value = min(max(lower[i], 0.0), upper[i]) * weights[i] / (weights[i] + damping)
         x[i] = min(max(value, lo[i]), hi[i])
     if fix:
         _narrow_box(lo, hi, lower, upper, x)

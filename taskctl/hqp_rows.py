@@ -171,20 +171,12 @@ class LevelRows:
     Attributes:
         E, b, e_weight: equality rows ``E·qdot = b``.
         C, lower, upper, c_weight: inequality rows ``lower ≤ C·qdot ≤ upper`` (±inf for a free side).
-        joint_c: the inequality rows are one joint-space task (``C = I``): they can be folded into the box.
     """
 
-    def __init__(self, layout: RowLayout, eq: slice, ineq: slice, slots: list[_Slot]) -> None:
+    def __init__(self, layout: RowLayout, eq: slice, ineq: slice) -> None:
         self.E, self.b, self.e_weight = layout.E[eq], layout.b[eq], layout.e_weight[eq]
         self.C, self.lower, self.upper = layout.C[ineq], layout.lower[ineq], layout.upper[ineq]
         self.c_weight = layout.c_weight[ineq]
-        c_blocks = [slot.C for slot in slots if slot.m_in]
-        self._c_block = c_blocks[0] if len(c_blocks) == 1 else None
-
-    @property
-    def joint_c(self) -> bool:
-        """See the class docstring (from the block's current contents)."""
-        return self._c_block is not None and self._c_block.identity
 
 
 class RowLayout:
@@ -230,9 +222,9 @@ class RowLayout:
             eq_starts += [(k, e0)] if e > e0 else []
             in_starts += [(k, c0)] if c > c0 else []
             self.slots.append(slots)
-            self.levels.append(LevelRows(self, slice(e0, e), slice(c0, c), slots))
+            self.levels.append(LevelRows(self, slice(e0, e), slice(c0, c)))
             ranges += [e0, e, c0, c]
-        self._entries = [level.tasks for level in levels]  # the levels' (task, weight) pairs, as laid out
+        self._levels = list(levels)  # (frozen: their tasks, weights and damping are those laid out)
         self._flat = [slot for slots in self.slots for slot in slots]
         self.table = np.array(ranges, dtype=np.int64).reshape(len(self.levels), 4)
         """Each level's rows: ``e0, e1, c0, c1`` (equality rows e0:e1, inequality rows c0:c1)."""
@@ -270,10 +262,8 @@ class RowLayout:
         (:meth:`Task.write_rows`) or by copying its ``rows``. False when the stack's tasks, or their rows'
         shapes or kinds, are not this layout's: then ``called`` holds, task by task up to the misfit, the rows
         that ``rows`` returned (None where the fast path wrote them), for deriving a new layout."""
-        entries = self._entries
-        if len(levels) != len(entries) or any(
-            lv.tasks is not e for lv, e in zip(levels, entries, strict=True)
-        ):
+        laid_out = self._levels
+        if len(levels) != len(laid_out) or any(a is not b for a, b in zip(levels, laid_out, strict=True)):
             return False
         for slot in self._flat:
             if slot.write(state):

@@ -12,13 +12,13 @@ from taskctl.task import Limit, State, Task
 TaskEntry = Task | tuple[Task, float]
 
 
-@dataclass
+@dataclass(frozen=True)
 class Level:
-    """One priority level: weighted tasks summed together, with Tikhonov damping on qdot.
+    """One priority level: weighted tasks summed together, with Tikhonov damping on qdot. Frozen: a level is
+    changed by putting a new one in its place in ``Stack.levels``, which solvers notice.
 
     Attributes:
-        tasks: ``(task, weight)`` pairs (a tuple: a level is changed by giving it new pairs, which solvers
-            notice); weights are positive and multiply the task's squared residual.
+        tasks: ``(task, weight)`` pairs; weights are positive and multiply the task's squared residual.
         damping: weight λ² of ``‖qdot‖²`` added to the level's objective [(rad/s)⁻²].
         singular_damping: weight λ_s² of extra damping along the directions where the level's weighted
             equality rows (in the higher levels' null space) are nearly singular: ``λ_s²·(1 − σ²/ε²)²`` along

@@ -7,6 +7,7 @@ import pytest
 
 from taskctl import Rows, Stack, Task
 from taskctl.hqp_rows import RowLayout
+from taskctl.stack import Level
 
 
 class Given(Task):
@@ -59,7 +60,7 @@ def test_rows_go_to_their_level_and_kind_with_their_weights() -> None:
     stack = Stack([[box], [(eq, 2.0), (mixed, 3.0)]])
     layout = fresh(stack, 3)
     top, low = layout.levels
-    assert top.E.shape == (0, 3) and top.joint_c
+    assert top.E.shape == (0, 3)
     np.testing.assert_array_equal(top.C, np.eye(3))
     np.testing.assert_array_equal(low.E, np.vstack([J, J[:1]]))  # the mixed task's equality row follows
     np.testing.assert_array_equal(low.b, [1.0, 2.0, 0.5])
@@ -67,7 +68,6 @@ def test_rows_go_to_their_level_and_kind_with_their_weights() -> None:
     np.testing.assert_array_equal(low.C, J[1:])
     np.testing.assert_array_equal(low.lower, [-np.inf])
     np.testing.assert_array_equal(low.c_weight, [3.0])
-    assert not low.joint_c
     np.testing.assert_array_equal(layout.table, [[0, 0, 0, 3], [0, 3, 3, 4]])  # e0, e1, c0, c1 per level
     np.testing.assert_array_equal(layout.weights, np.concatenate([layout.e_weight, layout.c_weight]))
 
@@ -96,9 +96,11 @@ def test_a_level_given_new_pairs_is_laid_out_anew() -> None:
     called: list[Rows | None] = []
     assert layout.update(stack.levels, None, called) and called == [None]  # the fast path wrote them
     new = FastGiven(Rows.equality(np.eye(2), np.ones(2)), "t")
-    stack.levels[0].tasks = ((new, 1.0),)  # the same shapes and kind, another task
+    stack.levels[0] = Level(((new, 1.0),))  # the same shapes and kind, another task
     assert not layout.update(stack.levels, None, [])
-    stack.levels[0].tasks = ((old, 2.0),)  # the same task, another weight
+    stack.levels[0] = Level(((old, 2.0),))  # the same task, another weight
+    assert not layout.update(stack.levels, None, [])
+    stack.levels[0] = Level(((old, 1.0),), damping=1e-3)  # the same pair, another damping
     assert not layout.update(stack.levels, None, [])
 
 
@@ -183,7 +185,9 @@ def test_update_writes_through_fast_paths_and_copies_the_other_rows() -> None:
     assert (fast.calls, slow.calls) == (0, 1) and called == [None, slow.current]
     np.testing.assert_array_equal(layout.levels[0].lower, [-2.0, -2.0])
     np.testing.assert_array_equal(layout.levels[1].E, [[1.0, -1.0]])
-    assert layout.levels[0].joint_c  # (the identity, read-only for the fast path, stayed)
+    np.testing.assert_array_equal(
+        layout.levels[0].C, np.eye(2)
+    )  # (the identity, read-only for the fast path, stayed)
     slow.current = Rows.equality(np.ones((2, 2)), np.zeros(2))  # another shape: a new layout is needed
     called.clear()
     assert not layout.update(stack.levels, None, called)
