@@ -313,11 +313,10 @@ def run_reach(scenario: ReachScenario, rig: Rig, goals: Sequence[int]) -> list[R
 
 def _reach_goal(rig: Rig, scenario: ReachScenario, goal: int, log: TickLog) -> ReachOutcome:
     """Attempts at ``goal`` until one converges or the budget (the ticks of ``log``) is spent."""
-    outcome = _attempt(rig, scenario, goal, 0, log, len(log.t))
-    left = len(log.t) - int(round(outcome.sim_s / DT))
-    while not outcome.converged and left > 0:
-        later = _attempt(rig, scenario, goal, outcome.attempts, log, left)
-        left -= int(round(later.sim_s / DT))
+    budget = len(log.t)
+    outcome = _attempt(rig, scenario, goal, 0, log, budget)
+    while not outcome.converged and len(outcome.tick_us) < budget:
+        later = _attempt(rig, scenario, goal, outcome.attempts, log, budget - len(outcome.tick_us))
         outcome = outcome.then(later)
     return outcome
 
