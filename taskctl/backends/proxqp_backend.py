@@ -15,13 +15,16 @@ class ProxqpBackend(Backend):
         eps_abs: absolute tolerance (the default 1e-5 of proxsuite is far too loose for IK QPs).
         max_iter: iteration cap (proxsuite's default, 10,000, lets a badly conditioned level run for tens of
             milliseconds; a capped solve reports failure and the HQP falls back).
+        max_iter_in: cap on the inner iterations of each outer one (proxsuite's default, 1,500, let single
+            solves of a 7-variable level take 0.3 s on ``random-reach``).
     """
 
     name = "proxqp"
 
-    def __init__(self, eps_abs: float = 1e-9, max_iter: int = 1000) -> None:
+    def __init__(self, eps_abs: float = 1e-9, max_iter: int = 200, max_iter_in: int = 100) -> None:
         self.eps_abs = eps_abs
         self.max_iter = max_iter
+        self.max_iter_in = max_iter_in
         self._qp: proxqp.dense.QP | None = None
         self._shape: tuple[int, int] | None = None
 
@@ -48,6 +51,7 @@ class ProxqpBackend(Backend):
         qp.settings.eps_rel = 0.0
         qp.settings.verbose = False
         qp.settings.max_iter = self.max_iter
+        qp.settings.max_iter_in = self.max_iter_in
         qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         qp.init(H, g, None, None, A, lower, upper, box_lo, box_hi)
         qp.solve()
