@@ -12,11 +12,11 @@ inequality rows (``lower < upper`` row by row), or mixed (its rows with ``lower 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 
 from taskctl.solution import LevelReport, Status
 from taskctl.stack import Level
@@ -278,13 +278,13 @@ class RowLayout:
     def valid(self) -> bool:
         """True when every matrix entry and equality value is finite and every inequality row has
         ``lower < upper`` (NaN fails; so do a +inf lower and a −inf upper)."""
-        # A sum is non-finite when any term is NaN or ±inf (or the sum overflows: junk rows anyway).
-        return math.isfinite(self._numbers.sum()) and all_true(self.lower < self.upper)
+        return _finite_and_ordered(self._numbers, self.lower, self.upper)
 
     def invalid_level(self) -> int:
         """Index of the first level whose rows are not valid (see :meth:`valid`), or -1."""
         for k, level in enumerate(self.levels):
-            if not _valid(level.E, level.b, level.C, level.lower, level.upper):
+            numbers = np.concatenate([level.E.ravel(), level.b, level.C.ravel()])
+            if not _finite_and_ordered(numbers, level.lower, level.upper):
                 return k
         return -1
 
@@ -374,19 +374,21 @@ class LazyLevelReport(LevelReport):
         return self._values.of(self._level)[2]
 
 
+@njit(cache=True)
+def _finite_and_ordered(numbers: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
+    """Every number finite and ``lower < upper`` row by row (compiled: the HQP checks it at every tick)."""
+    for value in numbers:
+        if not np.isfinite(value):
+            return False
+    for i in range(lower.shape[0]):  # noqa: SIM110 - a loop compiles; all() of a generator does not
+        if not lower[i] < upper[i]:
+            return False
+    return True
+
+
 def _equality_count(rows: Rows) -> int:
     """Number of equality rows of a task's rows."""
     return rows.m if rows.lower is rows.upper else int((rows.lower == rows.upper).sum())
-
-
-def _valid(E: np.ndarray, b: np.ndarray, C: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
-    finite = math.isfinite(E.sum() + b.sum() + C.sum())  # (as in RowLayout.valid)
-    return finite and all_true(lower < upper)
-
-
-def all_true(mask: np.ndarray) -> bool:
-    """``mask.all()`` for a boolean array, faster on small arrays."""
-    return np.count_nonzero(mask) == mask.size
 
 
 def _level_sums(weights: np.ndarray, starts: list[int]) -> np.ndarray:
