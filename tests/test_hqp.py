@@ -375,17 +375,21 @@ def test_a_joint_beyond_its_limit_is_pushed_back_at_its_speed_limit() -> None:
 
 
 def test_a_level_optimum_on_the_box_after_a_regularised_retry_is_not_a_failure() -> None:
-    # Random-reach goal 151 (seed 0): the tracking level pins e1 at its speed limit and the posture level's
-    # QP, solved by daqp's proximal retry, strays ≈2e-6 rad/s outside the box; that used to fail every tick
-    # from there on (zero velocity held: the arm froze). The command is clamped into the box either way.
-    from benchmarks import scenarios
-
+    # A random-reach goal of last session (pinned: the scenario's goals have changed since) with the standard
+    # stack's damping of then (uniform 2e-4): the tracking level pins e1 at its speed limit and the posture
+    # level's QP, solved by daqp's proximal retry, strays ≈2e-6 rad/s outside the box; with a 1e-6 tolerance
+    # that failed 62 of these 260 ticks (zero velocity held: the arm froze). The command is clamped anyway.
+    start = [1.5040794548660927, -1.7897276355944867, 1.6442635248020085, 0.00385745662993116,
+             -1.6131901804530355, 1.6196042251208933, -0.917057611154545]  # fmt: skip
+    goal_q = [-0.2717548902600486, 0.6770351701895039, 1.984067904003246, 1.9968024054639202,
+              -0.8349847961555867, 1.3170056495263207, 0.696191401044215]  # fmt: skip
     model = baxter.load("left")
-    scenario = scenarios.build("random-reach", model, scenarios.ScenarioOptions(reach_count=200))
-    stack = standard_stack(model)
+    model.update(np.array(goal_q))
+    goal = model.frame_pose("left_gripper")
+    stack = standard_stack(model, damping=2e-4, singular_damping=0.0)
     controller = Controller(stack, HQP(stack), model)
-    stack.task("FramePose[left_gripper]").set_target(scenario.goals[151])
-    q = scenario.starts[151].copy()
+    stack.task("FramePose[left_gripper]").set_target(goal)
+    q = np.array(start)
     for k in range(260):
         step = controller.step(q, 0.01 * k)
         assert np.all(step.qdot >= -model.v_max) and np.all(step.qdot <= model.v_max)
