@@ -591,11 +591,8 @@ def _feasible(
 @njit(cache=True)
 def _rows_hold(M: np.ndarray, lower: np.ndarray, upper: np.ndarray, x: np.ndarray, tol: float) -> bool:
     """``lower − tol ≤ M·x ≤ upper + tol`` row by row."""
-    for i in range(M.shape[0]):
-        value = 0.0
-        for j in range(x.shape[0]):
-            value += M[i, j] * x[j]
-        if not (lower[i] - tol <= value <= upper[i] + tol):
+    for i in range(M.shape[0]):  # noqa: SIM110 - a loop compiles; all() of a generator does not
+        if not (lower[i] - tol <= _row_dot(M, i, x) <= upper[i] + tol):
             return False
     return True
 
