@@ -18,7 +18,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from taskctl.solution import LevelReport, Status
+from taskctl.solution import LazyLevelReport, LevelReport
 from taskctl.stack import Level
 from taskctl.task import Rows, State
 
@@ -348,30 +348,6 @@ class _ReportValues:
         if self._values is None:
             self._values = self._layout.evaluate(*self._inputs)
         return self._values[level]
-
-
-class LazyLevelReport(LevelReport):
-    """A :class:`~taskctl.solution.LevelReport` of the HQP whose residual, slack and active rows are evaluated
-    (for every level of the solve together) at the first access to any of them."""
-
-    def __init__(self, values: _ReportValues, level: int, time_us: float) -> None:
-        self._values, self._level = values, level
-        self.status, self.time_us = Status.OK, time_us
-
-    @property
-    def residual(self) -> float:
-        """See LevelReport."""
-        return self._values.of(self._level)[0]
-
-    @property
-    def slack(self) -> float:
-        """See LevelReport."""
-        return self._values.of(self._level)[1]
-
-    @property
-    def active(self) -> int:
-        """See LevelReport."""
-        return self._values.of(self._level)[2]
 
 
 @njit(cache=True)

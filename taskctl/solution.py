@@ -6,6 +6,7 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Protocol
 
 import numpy as np
 
@@ -37,6 +38,38 @@ class LevelReport:
     active: int
     status: Status
     time_us: float
+
+
+class ReportValues(Protocol):
+    """The numbers behind one solve's level reports, evaluated when first asked for."""
+
+    def of(self, level: int) -> tuple[float, float, int]:
+        """``(residual, slack, active)`` of a level (see :class:`LevelReport`)."""
+        ...
+
+
+class LazyLevelReport(LevelReport):
+    """A :class:`LevelReport` whose residual, slack and active rows come from ``values`` at the first access
+    to any of them (most control loops never read them, so a solve does not pay for them)."""
+
+    def __init__(self, values: ReportValues, level: int, time_us: float) -> None:
+        self._values, self._level = values, level
+        self.status, self.time_us = Status.OK, time_us
+
+    @property
+    def residual(self) -> float:
+        """See LevelReport."""
+        return self._values.of(self._level)[0]
+
+    @property
+    def slack(self) -> float:
+        """See LevelReport."""
+        return self._values.of(self._level)[1]
+
+    @property
+    def active(self) -> int:
+        """See LevelReport."""
+        return self._values.of(self._level)[2]
 
 
 @dataclass
