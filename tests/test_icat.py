@@ -14,7 +14,7 @@ from taskctl.solution import Status
 from taskctl.solvers import DEFAULT, ICAT, SOFAR_2020, Regularization, icat_level
 from taskctl.solvers.icat import LevelRows
 from taskctl.stack import Stack
-from taskctl.task import State
+from taskctl.task import Rows, State
 from tasks import FramePose, JointLimitTask, JointVelocityLimits
 
 # sofar §6.3: the "fixed" (V·P·Vᵀ) CLIK1 step at q = 0 for this twist, 2020 constants, limit set "sofar".
@@ -190,10 +190,9 @@ def test_level_report_measures_excess_and_active_rows() -> None:
         reference=np.zeros(3),
         weight=np.array([4.0, 1.0, 1.0]),
     )
-    report = rows.report(np.array([0.5, 2.0, 3.0]), time_us=7.0)
+    residual, slack, active = rows.evaluate(np.array([0.5, 2.0, 3.0]))
     # row 0 (equality) misses by 0.5 with weight 4; row 1 sits on its upper bound; row 2 is inside
-    assert report.residual == pytest.approx(4 * 0.25) and report.slack == pytest.approx(0.5)
-    assert report.active == 1 and report.status is Status.OK and report.time_us == 7.0
+    assert residual == pytest.approx(4 * 0.25) and slack == pytest.approx(0.5) and active == 1
 
 
 def test_small_joint_limit_activations_fade_out_of_the_safety_level() -> None:
@@ -229,3 +228,45 @@ def test_orientation_error_turns_the_gripper_toward_the_target(side: str, arm) -
     twist = model.frame_jacobian("left_gripper") @ solution.qdot
     np.testing.assert_allclose(twist[3:] / np.linalg.norm(twist[3:]), rho / 0.1, atol=1e-6)
     assert np.linalg.norm(twist[:3]) < 1e-6
+
+
+def test_row_weights_scale_rows_and_rates_by_their_square_root() -> None:
+    rng = np.random.default_rng(3)
+    J1, J2 = rng.normal(size=(3, 7)), rng.normal(size=(4, 7))
+    x1, x2, w1, w2 = rng.normal(size=3), rng.normal(size=4), rng.uniform(0.1, 4, 3), rng.uniform(0.1, 4, 4)
+    a1, a2 = rng.uniform(0.2, 1, 3), rng.uniform(0.2, 1, 4)
+    rho, Q = icat_level(np.zeros(7), None, J1, a1, x1, weight=w1)
+    rho, Q = icat_level(rho, Q, J2, a2, x2, weight=w2)
+    s1, s2 = np.sqrt(w1), np.sqrt(w2)
+    rho_ref, Q_ref = icat_level(np.zeros(7), None, s1[:, None] * J1, a1, s1 * x1)
+    rho_ref, Q_ref = icat_level(rho_ref, Q_ref, s2[:, None] * J2, a2, s2 * x2)
+    np.testing.assert_allclose(rho, rho_ref, atol=1e-12)
+    np.testing.assert_allclose(Q, Q_ref, atol=1e-12)
+
+
+def test_non_finite_activations_or_matrices_are_rejected() -> None:
+    model = baxter.load("left")
+    state = make_state(model, baxter.neutral("left"))
+
+    class NanActivation(FixedRows):
+        def rows(self, state: State) -> Rows:
+            return Rows(self.A, self.b, self.b, np.full(7, np.nan), self.b)
+
+    solution = ICAT(Stack([[NanActivation()]])).solve(state)
+    assert solution.status is Status.FAILED and "non-finite" in solution.message
+    with pytest.raises(np.linalg.LinAlgError):
+        icat_level(np.zeros(7), None, np.full((2, 7), np.inf), np.ones(2), np.zeros(2))
+
+
+def test_level_reports_are_those_of_their_own_solve(arm) -> None:
+    model, q0, stack, task = arm
+    solver = ICAT(stack)
+    first = solver.solve(make_state(model, q0))
+    residuals = [report.residual for report in first.levels]
+    task.set_target(pin.SE3(np.eye(3), np.array([0.9, 0.4, 0.3])))  # far away: a large residual
+    second = solver.solve(make_state(model, q0))
+    assert second.levels[1].residual > 1e-6
+    assert [report.residual for report in first.levels] == residuals
+    rows = task.rows(make_state(model, q0))
+    expected = np.sum((rows.A @ second.qdot - rows.reference) ** 2)
+    assert second.levels[1].residual == pytest.approx(expected, rel=1e-9)

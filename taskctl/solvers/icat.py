@@ -26,14 +26,23 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
+from numba import njit
 
-from taskctl.solution import LevelReport, Status
+from taskctl.solution import LazyLevelReport, LevelReport
 from taskctl.solvers.base import ClosedFormSolver, elapsed_us
-from taskctl.solvers.regpinv import DEFAULT, Regularization
+from taskctl.solvers.regpinv import (
+    DEFAULT,
+    Regularization,
+    as_floats,
+    complement_gram,
+    inverse_psd,
+    normal_equations,
+)
 from taskctl.stack import Stack
-from taskctl.task import State, Task
+from taskctl.task import Rows, State, Task
 
 LevelTasks = Sequence[tuple[Task, float]]
 
@@ -45,6 +54,7 @@ def icat_level(
     activation: np.ndarray,
     xdot: np.ndarray,
     regularization: Regularization = DEFAULT,
+    weight: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One level of the iCAT recursion: ``(ρ_k, Q_k)`` from ``(ρ_{k−1}, Q_{k−1})``.
 
@@ -55,22 +65,64 @@ def icat_level(
         activation: the level's row activations (m,) in [0, 1].
         xdot: the level's desired task rates (m,).
         regularization: constants of the regularized pseudo-inverses.
+        weight: row weights (m,) ≥ 0: the rows of J and xdot are scaled by √weight (default 1).
+
+    Raises:
+        numpy.linalg.LinAlgError: when the level's matrices are not finite (or an eigendecomposition fails).
     """
+    r = regularization
+    scale = np.ones(len(xdot)) if weight is None else np.sqrt(weight)
+    rho, J, activation, xdot = as_floats(rho), as_floats(J), as_floats(activation), as_floats(xdot)
     if Q is None:
-        X_pinv = regularization.pinv(J, activation)
-        W = J @ X_pinv
-        return rho + X_pinv @ (W @ (xdot - J @ rho)), np.eye(J.shape[1]) - X_pinv @ J
+        return _first_level(rho, J, scale, activation, xdot, r.beta, r.amplitude)
+    return _next_level(rho, as_floats(Q), J, scale, activation, xdot, r.eta, r.beta, r.amplitude)
+
+
+@njit(cache=True)
+def _first_level(
+    rho: np.ndarray,
+    J: np.ndarray,
+    scale: np.ndarray,
+    activation: np.ndarray,
+    xdot: np.ndarray,
+    beta: float,
+    amplitude: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`icat_level` with ``Q = I``, rows scaled by ``scale`` (compiled)."""
+    J = J * scale.reshape((-1, 1))
+    M, rhs = normal_equations(J, activation)
+    X_pinv = inverse_psd(M, beta, amplitude) @ rhs
+    W = J @ X_pinv
+    return rho + X_pinv @ (W @ (scale * xdot - J @ rho)), np.eye(J.shape[1]) - X_pinv @ J
+
+
+@njit(cache=True)
+def _next_level(
+    rho: np.ndarray,
+    Q: np.ndarray,
+    J: np.ndarray,
+    scale: np.ndarray,
+    activation: np.ndarray,
+    xdot: np.ndarray,
+    eta: float,
+    beta: float,
+    amplitude: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`icat_level` below the first level, rows scaled by ``scale`` (compiled)."""
+    J = J * scale.reshape((-1, 1))
     X = J @ Q
-    X_pinv_Q, X_pinv = regularization.pinv_pair(X, activation, Q)
+    M, rhs = normal_equations(X, activation)
+    X_pinv_Q = inverse_psd(M + complement_gram(Q, eta), beta, amplitude) @ rhs
+    X_pinv = inverse_psd(M, beta, amplitude) @ rhs
     W = X @ X_pinv_Q
     QX_pinv = Q @ X_pinv
-    return rho + QX_pinv @ (W @ (xdot - J @ rho)), Q - QX_pinv @ X
+    return rho + QX_pinv @ (W @ (scale * xdot - J @ rho)), Q - QX_pinv @ X
 
 
 @dataclass
 class LevelRows:
-    """A level's task rows stacked: ``lower ≤ A·qdot ≤ upper`` with per-row weights, activations and
-    closed-form references."""
+    """A level's task rows stacked: ``lower ≤ A·qdot ≤ upper`` with per-row weights, activations (clipped to
+    [0, 1]) and closed-form references."""
 
     A: np.ndarray
     lower: np.ndarray
@@ -87,46 +139,79 @@ class LevelRows:
             ValueError: when a task's rows are not finite or their shapes disagree with the model.
         """
         n = state.model.nq
-        rows = []
-        for task, weight in level:
-            r = task.rows(state)
-            if r.A.shape != (r.m, n) or r.activation.shape != (r.m,) or r.reference.shape != (r.m,):
-                raise ValueError(f"{task.name}: rows of inconsistent shapes (A {r.A.shape}, {n} joints)")
-            if not (np.isfinite(r.A).all() and np.isfinite(r.reference).all()):
-                raise ValueError(f"{task.name}: non-finite rows")
-            rows.append((r, weight))
+        rows = [(_checked_rows(task, state, n), weight) for task, weight in level]
         if len(rows) == 1:
-            r, weight = rows[0]
-            return cls(r.A, r.lower, r.upper, np.clip(r.activation, 0, 1), r.reference, np.full(r.m, weight))
+            ((r, weight),) = rows
+            return cls(r.A, r.lower, r.upper, _unit(r.activation), r.reference, _weights(r.m, weight))
         return cls(
             np.vstack([r.A for r, _ in rows]),
             np.concatenate([r.lower for r, _ in rows]),
             np.concatenate([r.upper for r, _ in rows]),
-            np.clip(np.concatenate([r.activation for r, _ in rows]), 0, 1),
+            _unit(np.concatenate([r.activation for r, _ in rows])),
             np.concatenate([r.reference for r, _ in rows]),
-            np.concatenate([np.full(r.m, weight) for r, weight in rows]),
+            np.concatenate([_weights(r.m, weight) for r, weight in rows]),
         )
 
     def resolve(
         self, rho: np.ndarray, Q: np.ndarray | None, regularization: Regularization
     ) -> tuple[np.ndarray, np.ndarray | None]:
-        """:func:`icat_level` on these rows scaled by √weight; an inactive level changes nothing."""
+        """:func:`icat_level` on these rows; an inactive level changes nothing."""
         if not self.activation.any():
             return rho, Q
-        scale = np.sqrt(self.weight)
-        return icat_level(
-            rho, Q, scale[:, None] * self.A, self.activation, scale * self.reference, regularization
-        )
+        return icat_level(rho, Q, self.A, self.activation, self.reference, regularization, self.weight)
 
-    def report(self, qdot: np.ndarray, time_us: float) -> LevelReport:
-        """How far ``qdot`` is from ``[lower, upper]``: weighted squared excess, worst excess, and the number
-        of inequality rows at a bound."""
+    def evaluate(self, qdot: np.ndarray) -> tuple[float, float, int]:
+        """How far ``qdot`` is from ``[lower, upper]``: ``(residual, slack, active)``, the weighted squared
+        excess, the worst excess, and the number of inequality rows at a bound (see ``LevelReport``)."""
         value = self.A @ qdot
         below, above = self.lower - value, value - self.upper
         excess = np.maximum(np.maximum(below, above), 0.0)
         at_bound = np.minimum(np.abs(below), np.abs(above)) <= 1e-9
         active = int(np.count_nonzero(at_bound & (self.lower < self.upper)))
-        return LevelReport(float(self.weight @ excess**2), float(excess.max()), active, Status.OK, time_us)
+        return float(self.weight @ excess**2), float(excess.max()), active
+
+
+def _checked_rows(task: Task, state: State, n: int) -> Rows:
+    """The task's rows at ``state``, checked to be finite and shaped for ``n`` joints (``ValueError``)."""
+    r = task.rows(state)
+    if r.A.shape != (r.m, n) or r.activation.shape != (r.m,) or r.reference.shape != (r.m,):
+        raise ValueError(f"{task.name}: rows of inconsistent shapes (A {r.A.shape}, {n} joints)")
+    if not _finite(r.A, r.reference, r.activation):
+        raise ValueError(f"{task.name}: non-finite rows")
+    return r
+
+
+@njit(cache=True)
+def _finite(A: np.ndarray, reference: np.ndarray, activation: np.ndarray) -> bool:
+    """Every entry of the three arrays finite (compiled: checked at every tick)."""
+    return np.isfinite(A).all() and np.isfinite(reference).all() and np.isfinite(activation).all()
+
+
+def _unit(activation: np.ndarray) -> np.ndarray:
+    """Activations clipped to [0, 1]."""
+    return np.minimum(np.maximum(activation, 0.0), 1.0)
+
+
+@lru_cache(maxsize=64)
+def _weights(m: int, weight: float) -> np.ndarray:
+    """``m`` copies of a task's weight (read-only, shared)."""
+    weights = np.full(m, float(weight))
+    weights.flags.writeable = False
+    return weights
+
+
+class _Reports:
+    """The level reports' numbers of one iCAT solve, each level evaluated at its first access."""
+
+    def __init__(self, levels: Sequence[LevelRows], qdot: np.ndarray) -> None:
+        self._levels, self._qdot = levels, qdot
+        self._values: dict[int, tuple[float, float, int]] = {}
+
+    def of(self, level: int) -> tuple[float, float, int]:
+        """``(residual, slack, active)`` of a level."""
+        if level not in self._values:
+            self._values[level] = self._levels[level].evaluate(self._qdot)
+        return self._values[level]
 
 
 class ICAT(ClosedFormSolver):
@@ -178,4 +263,5 @@ class ICAT(ClosedFormSolver):
 
     def reports(self, qdot: np.ndarray) -> list[LevelReport]:
         """One report per level of the last solve, at the returned (clamped) ``qdot``."""
-        return [rows.report(qdot, time_us) for rows, time_us in self._last]
+        values = _Reports([rows for rows, _ in self._last], qdot.copy())
+        return [LazyLevelReport(values, k, time_us) for k, (_, time_us) in enumerate(self._last)]

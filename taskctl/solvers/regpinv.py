@@ -28,9 +28,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lapack
+from numba import njit
 
 
+@njit(cache=True)
 def bell(sigma: np.ndarray, beta: float, amplitude: float = 1.0) -> np.ndarray:
     """The bell regularization ``p(σ) = amplitude·exp(−β σ²)`` of singular values ``σ`` (elementwise)."""
     return amplitude * np.exp(-beta * np.square(sigma))
@@ -62,13 +63,9 @@ class Regularization:
         bounded away from 0, so the result is always finite.
 
         Raises:
-            numpy.linalg.LinAlgError: when the eigendecomposition does not converge.
+            numpy.linalg.LinAlgError: when ``M`` is not finite or the eigendecomposition does not converge.
         """
-        eigenvalues, V, info = lapack.dsyevd(M)
-        if info != 0:
-            raise np.linalg.LinAlgError(f"symmetric eigendecomposition failed (dsyevd info = {info})")
-        sigma = np.maximum(eigenvalues, 0.0)
-        return (V / (sigma + bell(sigma, self.beta, self.amplitude))) @ V.T
+        return inverse_psd(as_floats(M), self.beta, self.amplitude)
 
     def pinv(self, X: np.ndarray, activation: np.ndarray, Q: np.ndarray | None = None) -> np.ndarray:
         """``X^{#,A,Q}`` (n×m) of an m×n matrix ``X``; ``A = diag(activation)``, ``Q = None`` for I:
@@ -76,21 +73,18 @@ class Regularization:
         ``(Xᵀ·A·X + η·(I − Q)ᵀ(I − Q) + V·P·Vᵀ)⁻¹ · Xᵀ·A·A``, ``V·Σ·Vᵀ`` the decomposition of the bracketed
         sum without the regularizer.
         """
-        M, rhs = _normal_equations(X, activation)
+        M, rhs = normal_equations(as_floats(X), as_floats(activation))
         if Q is not None:
-            M = M + self._complement_gram(Q)
+            M += complement_gram(as_floats(Q), self.eta)
         return self.inverse_psd(M) @ rhs
 
     def pinv_pair(
         self, X: np.ndarray, activation: np.ndarray, Q: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """``(X^{#,A,Q}, X^{#,A,I})`` sharing one normal matrix: the two inverses of an iCAT level."""
-        M, rhs = _normal_equations(X, activation)
-        return self.inverse_psd(M + self._complement_gram(Q)) @ rhs, self.inverse_psd(M) @ rhs
-
-    def _complement_gram(self, Q: np.ndarray) -> np.ndarray:
-        IQ = np.eye(Q.shape[0]) - Q
-        return self.eta * (IQ.T @ IQ)
+        M, rhs = normal_equations(as_floats(X), as_floats(activation))
+        with_q = self.inverse_psd(M + complement_gram(as_floats(Q), self.eta))
+        return with_q @ rhs, self.inverse_psd(M) @ rhs
 
 
 #: The 2020 constants (``utilities.h``): η = 5, β = −ln 0.5 / 1e−6 (p = ½·amplitude at σ = 1e−3), amplitude 1.
@@ -99,10 +93,32 @@ SOFAR_2020 = Regularization(amplitude=1.0)
 DEFAULT = Regularization()
 
 
-def _normal_equations(X: np.ndarray, activation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(Xᵀ·A·X, Xᵀ·A·A)`` with ``A = diag(activation)``."""
+@njit(cache=True)
+def inverse_psd(M: np.ndarray, beta: float, amplitude: float) -> np.ndarray:
+    """:meth:`Regularization.inverse_psd` of a C-contiguous ``M`` with the bell constants ``beta`` and
+    ``amplitude`` (compiled: the iCAT levels call it at every tick)."""
+    eigenvalues, V = np.linalg.eigh(M)
+    sigma = np.maximum(eigenvalues, 0.0)
+    return (V / (sigma + bell(sigma, beta, amplitude))) @ V.T
+
+
+@njit(cache=True)
+def normal_equations(X: np.ndarray, activation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(Xᵀ·A·X, Xᵀ·A·A)`` with ``A = diag(activation)`` (compiled)."""
     XtA = X.T * activation
     return XtA @ X, XtA * activation
+
+
+@njit(cache=True)
+def complement_gram(Q: np.ndarray, eta: float) -> np.ndarray:
+    """``η·(I − Q)ᵀ(I − Q)`` (compiled)."""
+    IQ = np.eye(Q.shape[0]) - Q
+    return eta * (IQ.T @ IQ)
+
+
+def as_floats(a: np.ndarray) -> np.ndarray:
+    """``a`` as a C-contiguous float array (what the compiled functions take)."""
+    return np.ascontiguousarray(a, dtype=float)
 
 
 def damped_pinv(J: np.ndarray, beta: float) -> np.ndarray:
