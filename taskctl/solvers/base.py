@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from abc import abstractmethod
 
@@ -20,9 +21,9 @@ def check_state(state: State) -> None:
     n = state.model.nq
     for label, value in (("q", state.q), ("qdot_prev", state.qdot_prev)):
         arr = np.asarray(value)
-        if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        if arr.shape != (n,) or not math.isfinite(arr.sum()):  # (a NaN or ±inf entry, or an overflow: not)
             raise ValueError(f"{label} must be a finite ({n},) vector, got {arr!r}")
-    if not (np.isfinite(state.dt) and state.dt > 0):
+    if not (math.isfinite(state.dt) and state.dt > 0):
         raise ValueError(f"dt must be positive and finite, got {state.dt}")
 
 
@@ -76,10 +77,10 @@ class ClosedFormSolver(Solver):
     def _clamped_command(self, state: State) -> np.ndarray:
         check_state(state)
         lower, upper = self.stack.bounds(state)
-        if np.any(np.isnan(lower)) or np.any(np.isnan(upper)):
-            raise ValueError("the hard bounds are NaN")
+        if not (lower <= upper).all():  # (False for a NaN bound)
+            raise ValueError(f"the hard bounds are NaN or crossed: {lower} > {upper}")
         raw = self.command(state)
-        if not np.all(np.isfinite(raw)):
+        if not math.isfinite(raw.sum()):
             raise FloatingPointError("non-finite command")
         if self.keep_direction:
             raw = scale_into(raw, state.model.v_max)
