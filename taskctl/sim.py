@@ -67,7 +67,8 @@ class MujocoSim:
     feed-forward; gravity is compensated by the MJCF's ``gravcomp``. Joints that ``model`` does not have
     (e.g. the other arm) hold their initial configuration.
 
-    Kinematic mode: ``q_cmd`` is written into ``qpos`` and ``mj_forward`` runs.
+    Kinematic mode: ``q_cmd`` is written into ``qpos`` and ``mj_kinematics`` runs (the poses are all that
+    ``read`` needs; with a viewer or a video, the full ``mj_forward``).
 
     Args:
         model: the controller's robot model (joint names and order of every vector).
@@ -113,7 +114,10 @@ class MujocoSim:
             self.joints.set_qpos(self.data, q_cmd)
             self.data.qvel[self.joints.dof_indices] = qdot_cmd
             self.data.time = t + self.period
-            mujoco.mj_forward(self.mj_model, self.data)
+            if self._viewer is None and self._video is None:
+                mujoco.mj_kinematics(self.mj_model, self.data)
+            else:
+                mujoco.mj_forward(self.mj_model, self.data)
         else:
             self.data.time = min(
                 self.data.time, t
