@@ -181,15 +181,21 @@ class Goals:
             lines.append(check(scenario, cases))
             if self.peer in cases:
                 lines.append(self._faster(scenario, cases[self.solver], cases[self.peer]))
-        violations = sum(
-            int(r.metrics.get(key) or 0)
-            for r in ran
-            for key in ("pos_limit_violations", "vel_limit_violations", "raw_bound_violations")
-        )
-        lines.append(
-            f"{'PASS' if violations == 0 else 'MISS'} limits: {violations} violating ticks in all cases"
-        )
+        lines.append(self._limits(ran))
         return lines
+
+    def _limits(self, ran: Sequence[CaseResult]) -> str:
+        """Violating ticks (position and velocity limits of the commands, hard bounds of the raw solver
+        output) of the solver under test and its variants over every scenario; others' counts follow."""
+        counts: dict[str, int] = {}
+        for r in ran:
+            keys = ("pos_limit_violations", "vel_limit_violations", "raw_bound_violations")
+            counts[r.solver] = counts.get(r.solver, 0) + sum(int(r.metrics.get(key) or 0) for key in keys)
+        mine = sum(count for solver, count in counts.items() if self._variant(solver))
+        others = ", ".join(f"{s} {c}" for s, c in counts.items() if c and not self._variant(s))
+        verdict = "PASS" if mine == 0 else "MISS"
+        text = f"{verdict} limits: {self.solver} and its variants {mine} violating ticks in all scenarios"
+        return text + (f" (others: {others})" if others else "")
 
     def _variant(self, name: str) -> bool:
         """The solver under test or one of its backend variants (``hqp``, ``hqp-proxqp``, …)."""

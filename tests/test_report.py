@@ -84,7 +84,9 @@ def test_goals_compare_the_hqp_with_the_others_and_mink() -> None:
         CaseResult(
             "retract", "hqp", {"pos_err_rms_m": 0.004, "tick_median_us": 95.0, "raw_bound_violations": 2}
         ),
-        CaseResult("retract", "mink", {"pos_err_rms_m": 0.002, "tick_median_us": 90.0}),
+        CaseResult(
+            "retract", "mink", {"pos_err_rms_m": 0.002, "tick_median_us": 90.0, "raw_bound_violations": 3}
+        ),
         CaseResult("random-reach", "hqp", {"success_rate": 0.9, "tick_median_us": 40.0}),
         CaseResult("phone", "hqp", note="skipped"),
     ]
@@ -95,6 +97,8 @@ def test_goals_compare_the_hqp_with_the_others_and_mink() -> None:
         "MISS retract: hqp pos_err_rms_m 4.000 mm, best other mink 2.000 mm",
         "MISS retract: tick median hqp 95 µs vs mink 90 µs",
         "MISS random-reach: hqp reaches 90.0% (goal ≥ 99.5%)",
-        "MISS limits: 2 violating ticks in all cases",
+        "MISS limits: hqp and its variants 2 violating ticks in all scenarios (others: mink 3)",
     ]
+    clean = [r for r in results if r.scenario != "retract"]
+    assert Goals().check(clean)[-1] == "PASS limits: hqp and its variants 0 violating ticks in all scenarios"
     assert "- MISS retract: tick median" in markdown(results)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import mujoco
@@ -70,7 +71,7 @@ class JointMap:
 
     def _checked(self, values: np.ndarray, label: str) -> np.ndarray:
         arr = np.asarray(values, dtype=float)
-        if arr.shape != (self.n,) or not np.all(np.isfinite(arr)):
+        if arr.shape != (self.n,) or not math.isfinite(arr.sum()):  # (a NaN or ±inf entry: not)
             raise ValueError(f"{label} must be a finite ({self.n},) vector for joints {self.joint_names}")
         return arr
 
