@@ -1,6 +1,8 @@
-"""QP backends (taskctl.backends): agreement, warm-started updates, failures, silence."""
+"""QP backends (taskctl.backends): agreement, warm-started updates, kept workspaces, failures, silence."""
 
 from __future__ import annotations
+
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -51,6 +53,38 @@ def test_an_infeasible_problem_is_reported_not_raised(name: str) -> None:
     A = np.array([[1.0, 0.0]])  # x0 ≥ 2 but the box says x0 ≤ 1
     x, ok = make_backend(name).solve(H, g, A, np.array([2.0]), np.array([np.inf]), -np.ones(2), np.ones(2))
     assert not ok
+
+
+def related_qps(rng: np.random.Generator, n: int, m: int, steps: int) -> Iterator[tuple[np.ndarray, ...]]:
+    """A sequence of feasible QPs of one structure (which sides are free stays), each a perturbation of the
+    one before, as the ticks of a controller give."""
+    H, g, A, lower, upper, box_lo, box_hi = random_qp(rng, n, m)
+    for _ in range(steps):
+        M = rng.normal(scale=0.05, size=(n, n))
+        yield H + M @ M.T, g + rng.normal(scale=0.3, size=n), A, lower, upper, box_lo, box_hi
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_unconstrained_problems_are_solved(name: str) -> None:
+    H, g = np.diag([2.0, 4.0]), np.array([2.0, -4.0])
+    free = np.full(2, np.inf)
+    x, ok = make_backend(name).solve(H, g, np.zeros((0, 2)), np.zeros(0), np.zeros(0), -free, free)
+    assert ok
+    np.testing.assert_allclose(x, [-1.0, 1.0], atol=1e-6)
+
+
+def test_clarabel_updates_its_kept_solver_and_agrees_with_a_fresh_one() -> None:
+    rng = np.random.default_rng(3)
+    backend, kept = make_backend("clarabel"), None
+    for qp in related_qps(rng, 7, 4, 20):
+        x, ok = backend.solve(*qp)
+        x_fresh, ok_fresh = make_backend("clarabel").solve(*qp)
+        assert ok and ok_fresh
+        np.testing.assert_allclose(x, x_fresh, atol=1e-6)
+        kept = kept or backend._solver
+        assert backend._solver is kept
+    backend.solve(*next(related_qps(rng, 7, 4, 1)))  # another structure: a new solver
+    assert backend._solver is not kept
 
 
 def test_osqp_prints_nothing(capfd: pytest.CaptureFixture[str]) -> None:

@@ -1,18 +1,25 @@
-"""Dense QP backends for the HQP: ``daqp`` (default), ``proxqp``, ``osqp``, and ``qpsolvers:<name>``."""
+"""QP backends of the HQP: ``daqp`` (default), ``proxqp``, ``osqp``, ``clarabel`` and ``qpsolvers:<name>``."""
 
 from __future__ import annotations
 
 from taskctl.backends.base import Backend
+from taskctl.backends.clarabel_backend import ClarabelBackend
 from taskctl.backends.daqp_backend import DaqpBackend
 from taskctl.backends.osqp_backend import OsqpBackend
 from taskctl.backends.proxqp_backend import ProxqpBackend
 from taskctl.backends.qpsolvers_backend import QpsolversBackend
 
-NATIVE: dict[str, type[Backend]] = {"daqp": DaqpBackend, "proxqp": ProxqpBackend, "osqp": OsqpBackend}
+NATIVE: dict[str, type[Backend]] = {
+    "daqp": DaqpBackend,
+    "proxqp": ProxqpBackend,
+    "osqp": OsqpBackend,
+    "clarabel": ClarabelBackend,
+}
 
 
 def make_backend(name: str) -> Backend:
-    """A new backend (its own workspace) by name: ``daqp``, ``proxqp``, ``osqp`` or ``qpsolvers:<solver>``.
+    """A new backend (its own workspace) by name: ``daqp``, ``proxqp``, ``osqp``, ``clarabel`` or
+    ``qpsolvers:<solver>``.
 
     Raises:
         ValueError: for an unknown name.
@@ -27,6 +34,7 @@ def make_backend(name: str) -> Backend:
 __all__ = [
     "NATIVE",
     "Backend",
+    "ClarabelBackend",
     "DaqpBackend",
     "OsqpBackend",
     "ProxqpBackend",

@@ -1,0 +1,95 @@
+"""Clarabel (interior point, Apache-2.0) through its native interface, CSC matrices built directly."""
+
+from __future__ import annotations
+
+from functools import cache
+
+import clarabel
+import numpy as np
+import scipy.sparse as sp
+
+from taskctl.backends.base import Backend
+
+
+class ClarabelBackend(Backend):
+    """Clarabel on ``G x ≤ h``: the rows ``[A; -A; I; -I]`` of the finite sides only, in a nonnegative cone.
+
+    An interior-point method has no warm start, but the solver is kept while the problem's structure (shape
+    and which sides are finite) stays the same, and its data are updated in place: that skips the set-up
+    (≈ 80 µs of the ≈ 150 µs of a fresh solve of an HQP level). The matrices are stored dense (every entry,
+    zeros too) so that an update can replace all values.
+
+    Args:
+        tol: Clarabel's duality-gap (absolute and relative) and feasibility tolerances (its defaults).
+        max_iter: iteration limit (Clarabel's default).
+    """
+
+    name = "clarabel"
+
+    def __init__(self, tol: float = 1e-8, max_iter: int = 200) -> None:
+        self.settings = clarabel.DefaultSettings()
+        self.settings.verbose = False
+        self.settings.presolve_enable = False  # (required for data updates; infinite sides are dropped here)
+        self.settings.max_iter = max_iter
+        self.settings.tol_gap_abs = self.settings.tol_gap_rel = self.settings.tol_feas = tol
+        self._solver: clarabel.DefaultSolver | None = None
+        self._structure: tuple[tuple[int, int], bytes] | None = None
+
+    def solve(
+        self,
+        H: np.ndarray,
+        g: np.ndarray,
+        A: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        box_lo: np.ndarray,
+        box_hi: np.ndarray,
+    ) -> tuple[np.ndarray, bool]:
+        """See :meth:`Backend.solve`."""
+        n = H.shape[0]
+        eye, triu = _eye(n), _upper_indices(n)
+        sides = [(A, upper, 1.0), (A, lower, -1.0), (eye, box_hi, 1.0), (eye, box_lo, -1.0)]
+        finite = [np.isfinite(bound) for _, bound, _ in sides]
+        G = np.concatenate([sign * rows[keep] for (rows, _, sign), keep in zip(sides, finite, strict=True)])
+        h = np.concatenate([sign * bound[keep] for (_, bound, sign), keep in zip(sides, finite, strict=True)])
+        structure = (A.shape, np.concatenate(finite).tobytes())
+        if self._solver is not None and structure == self._structure:
+            self._solver.update(P=H[triu], q=g, A=G.ravel(order="F"), b=h)
+            result = self._solver.solve()
+            if result.status == clarabel.SolverStatus.Solved:
+                return np.asarray(result.x), True
+        # First call, a new structure, or a failed update: an update keeps the scaling (equilibration) of the
+        # first problem, which now and then leaves a later one AlmostSolved; a fresh solver copes.
+        P, cones = _upper_csc(H, triu), [clarabel.NonnegativeConeT(h.size)] if h.size else []
+        self._solver = clarabel.DefaultSolver(P, g, _dense_csc(G), h, cones, self.settings)
+        self._structure = structure
+        result = self._solver.solve()
+        return np.asarray(result.x), result.status == clarabel.SolverStatus.Solved
+
+    def reset(self) -> None:
+        self._solver = None
+        self._structure = None
+
+
+@cache
+def _eye(n: int) -> np.ndarray:
+    return np.eye(n)
+
+
+@cache
+def _upper_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(rows, columns)`` of the upper triangle of an n × n matrix, in column-major (CSC) order."""
+    columns, rows = np.tril_indices(n)
+    return rows, columns
+
+
+def _upper_csc(H: np.ndarray, triu: tuple[np.ndarray, np.ndarray]) -> sp.csc_matrix:
+    """The upper triangle of H, every entry stored (``triu``: its indices in CSC order)."""
+    n = H.shape[0]
+    return sp.csc_matrix((H[triu], triu[0], np.r_[0, np.cumsum(np.arange(1, n + 1))]), shape=(n, n))
+
+
+def _dense_csc(M: np.ndarray) -> sp.csc_matrix:
+    """M in CSC format with every entry stored (zeros too)."""
+    m, n = M.shape
+    return sp.csc_matrix((M.ravel(order="F"), np.tile(np.arange(m), n), np.arange(n + 1) * m), shape=(m, n))
