@@ -87,6 +87,44 @@ def test_clarabel_updates_its_kept_solver_and_agrees_with_a_fresh_one() -> None:
     assert backend._solver is not kept
 
 
+def test_proxqp_warm_starts_give_optima_not_stale_multipliers() -> None:
+    """Box-only, badly conditioned levels (eigenvalues 2e-5 … 5, as the HQP's first QP level): with a warm
+    start, ProxQP reports success at points up to 1e-2 worse than the optimum unless complementarity is
+    checked."""
+    backend, reference = make_backend("proxqp"), make_backend("daqp")
+    for seed in range(5):
+        rng = np.random.default_rng(seed)
+        Q, _ = np.linalg.qr(rng.normal(size=(7, 7)))
+        H = Q @ np.diag(np.geomspace(2e-5, 5.0, 7)) @ Q.T
+        g, half = rng.normal(scale=5.0, size=7), np.full(7, 1.5)
+        backend.reset()
+        for _ in range(300):
+            g = g + rng.normal(scale=0.5, size=7)
+            qp = (H, g, np.zeros((0, 7)), np.zeros(0), np.zeros(0), -half, half)
+            x, ok = backend.solve(*qp)
+            if ok:
+                assert objective(H, g, x) <= objective(H, g, reference.solve(*qp)[0]) + 1e-6
+
+
+@pytest.mark.parametrize("name", NATIVE)
+def test_levels_pinned_to_a_sliver_are_mostly_solved(name: str) -> None:
+    """One variable confined to a sliver 2.6e-9 wide by rows widened by 1e-9 (as the HQP's fixed rows do):
+    ProxQP used to call most of these infeasible."""
+    A = np.array([[-0.174], [0.026], [-0.609], [0.0057], [0.771], [-0.057], [-0.018]])
+    lower = np.array([-1.48, -1e-9, -3.0, -1.5, -8.0, -1e-9, -8.0])
+    upper = np.array([1.52, 3.0, 1e-9, 1e-9, 1e-9, 8.0, 1e-9])
+    free = np.array([np.inf])
+    rng = np.random.default_rng(4)
+    backend, solved = make_backend(name), 0
+    for _ in range(50):
+        A_k, g = A + rng.normal(scale=0.01, size=A.shape), np.array([5.28 + rng.normal(scale=0.3)])
+        x, ok = backend.solve(np.array([[1.01]]), g, A_k, lower, upper, -free, free)
+        if ok:
+            solved += 1
+            assert x[0] == pytest.approx(1e-9 / A_k[2, 0], abs=1e-7)  # on row 2's side a·x ≤ 1e-9, a < 0
+    assert solved >= 40
+
+
 def test_osqp_prints_nothing(capfd: pytest.CaptureFixture[str]) -> None:
     backend = make_backend("osqp")
     rng = np.random.default_rng(1)
