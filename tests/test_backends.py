@@ -126,7 +126,11 @@ def test_levels_pinned_to_a_sliver_are_mostly_solved(name: str) -> None:
 
 
 def test_osqp_prints_nothing(capfd: pytest.CaptureFixture[str]) -> None:
+    """OSQP 1.1 prints "Polishing not needed" on an optimum with no active row, through sys.stdout."""
     backend = make_backend("osqp")
+    no_rows, wide = (np.zeros((0, 2)), np.zeros(0), np.zeros(0)), np.full(2, 10.0)
+    for shift in (0.0, 0.1, 0.2):  # a set-up, then updates
+        assert backend.solve(np.eye(2), np.full(2, shift), *no_rows, -wide, wide)[1]
     rng = np.random.default_rng(1)
     for _ in range(3):
         backend.solve(*random_qp(rng, 5, 2))

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import os
+import io
+import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -13,35 +14,50 @@ import scipy.sparse as sp
 from taskctl.backends.base import Backend
 
 
+class _Discard(io.TextIOBase):
+    """A text stream that drops whatever is written to it."""
+
+    def write(self, text: str) -> int:
+        return len(text)
+
+
+_DISCARD = _Discard()
+_INFINITY = osqp.constant("OSQP_INFTY")
+
+
 @contextmanager
 def _quiet_stdout() -> Iterator[None]:
-    """Silence C-level writes to stdout (OSQP 1.1 prints "Polishing not needed" even when not verbose)."""
-    saved = os.dup(1)
-    devnull = os.open(os.devnull, os.O_WRONLY)
+    """Silence OSQP 1.1's "Polishing not needed" message, which a solve prints through Python's
+    ``sys.stdout`` even when not verbose: swapping ``sys.stdout`` costs no system call (redirecting file
+    descriptor 1 cost six a solve). Other threads' prints during the solve are dropped too."""
+    saved, sys.stdout = sys.stdout, _DISCARD
     try:
-        os.dup2(devnull, 1)
         yield
     finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
+        sys.stdout = saved
 
 
 class OsqpBackend(Backend):
-    """OSQP on a fixed dense sparsity pattern (so ``update`` can replace all values), box bounds as identity
-    rows, warm-started from the previous solution, with polishing.
+    """OSQP on a fixed dense sparsity pattern (so that an update can replace all values), box bounds as
+    identity rows, warm-started from the previous solution, with polishing.
+
+    After the set-up, updates and solves go straight to the compiled solver (``OSQP._solver``, osqp ≥ 1.0):
+    the Python wrapper's ``update`` and ``solve`` (bound clipping, a derivative cache, a namespace of the
+    solver's info) cost ≈ 20 µs a call, more than the solve of an HQP level itself.
 
     Args:
         eps_abs: absolute tolerance; ``eps_rel`` is 0.
-        max_iter: iteration limit.
+        max_iter: iteration limit. On ``random-reach`` 99 % of the solves take at most 400 iterations; the
+            rest mostly never converge (degenerate levels), and a cap of 10,000 made them cost milliseconds
+            each before the HQP fell back anyway.
     """
 
     name = "osqp"
 
-    def __init__(self, eps_abs: float = 1e-6, max_iter: int = 10000) -> None:
+    def __init__(self, eps_abs: float = 1e-6, max_iter: int = 1000) -> None:
         self.eps_abs = eps_abs
         self.max_iter = max_iter
-        self._solver: osqp.OSQP | None = None
+        self._solver: osqp.ext_builtin.OSQPSolver | None = None
         self._shape: tuple[int, int] | None = None
 
     def solve(
@@ -55,35 +71,55 @@ class OsqpBackend(Backend):
         box_hi: np.ndarray,
     ) -> tuple[np.ndarray, bool]:
         """See :meth:`Backend.solve`."""
-        rows = np.vstack([A, np.eye(H.shape[0])])
-        lo = np.concatenate([lower, box_lo])
-        hi = np.concatenate([upper, box_hi])
+        new = self._solver is None or self._shape != A.shape
+        if new:
+            self._buffers(*A.shape)
+        self._fill(A, lower, upper, box_lo, box_hi)
         with _quiet_stdout():
-            if self._solver is None or self._shape != A.shape:
-                self._setup(H, g, rows, lo, hi)
+            if new:
+                self._setup(H, g)
                 self._shape = A.shape
             else:
-                self._solver.update(Px=H[self._triu], q=g, Ax=rows.ravel(order="F"), l=lo, u=hi)
-            result = self._solver.solve(raise_error=False)
-        return np.asarray(result.x), result.info.status_val == osqp.SolverStatus.OSQP_SOLVED
+                self._solver.update_data_vec(q=g, l=self._lo, u=self._hi)
+                self._solver.update_data_mat(P_x=H[self._triu], P_i=None, A_x=self._values(), A_i=None)
+            self._solver.solve()
+        solved = self._solver.info.status_val == osqp.SolverStatus.OSQP_SOLVED
+        return np.asarray(self._solver.solution.x), solved
 
-    def _setup(self, H: np.ndarray, g: np.ndarray, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
-        """New workspace on dense CSC patterns (every entry stored, so ``update`` can replace all values)."""
-        n, m = H.shape[0], rows.shape[0]
-        triu_rows = np.concatenate([np.arange(j + 1) for j in range(n)])
-        triu_cols = np.repeat(np.arange(n), np.arange(1, n + 1))
-        self._triu = (triu_rows, triu_cols)
-        P = sp.csc_matrix((H[self._triu], triu_rows, np.r_[0, np.cumsum(np.arange(1, n + 1))]), shape=(n, n))
-        A = sp.csc_matrix(
-            (rows.ravel(order="F"), np.tile(np.arange(m), n), np.arange(n + 1) * m), shape=(m, n)
-        )
-        self._solver = osqp.OSQP()
-        self._solver.setup(
+    def _buffers(self, m: int, n: int) -> None:
+        """The constraint rows ``[A; I]`` (column-major, so that their CSC values are a view) and bounds for
+        A's shape, and the upper triangle's indices in CSC order."""
+        self._rows = np.asfortranarray(np.vstack([np.zeros((m, n)), np.eye(n)]))
+        self._lo, self._hi = np.empty(m + n), np.empty(m + n)
+        columns, rows = np.tril_indices(n)
+        self._triu = (rows, columns)
+
+    def _fill(self, A: np.ndarray, *bounds: np.ndarray) -> None:
+        """A and the bounds into the buffers (infinite bounds as OSQP's ±1e30)."""
+        m = A.shape[0]
+        lower, upper, box_lo, box_hi = bounds
+        self._rows[:m] = A
+        for out, values in ((self._lo[:m], lower), (self._lo[m:], box_lo)):
+            np.maximum(values, -_INFINITY, out=out)
+        for out, values in ((self._hi[:m], upper), (self._hi[m:], box_hi)):
+            np.minimum(values, _INFINITY, out=out)
+
+    def _values(self) -> np.ndarray:
+        """The CSC values of ``[A; I]`` (every entry, column by column)."""
+        return self._rows.ravel(order="F")
+
+    def _setup(self, H: np.ndarray, g: np.ndarray) -> None:
+        """New workspace on dense CSC patterns (every entry stored, so that updates can replace any value)."""
+        (m, n), triu = self._rows.shape, self._triu
+        P = sp.csc_matrix((H[triu], triu[0], np.r_[0, np.cumsum(np.arange(1, n + 1))]), shape=(n, n))
+        A = sp.csc_matrix((self._values(), np.tile(np.arange(m), n), np.arange(n + 1) * m), shape=(m, n))
+        wrapper = osqp.OSQP()
+        wrapper.setup(
             P,
             g,
             A,
-            lo,
-            hi,
+            self._lo,
+            self._hi,
             eps_abs=self.eps_abs,
             eps_rel=0.0,
             polishing=True,
@@ -91,6 +127,7 @@ class OsqpBackend(Backend):
             warm_starting=True,
             max_iter=self.max_iter,
         )
+        self._solver = wrapper._solver
 
     def reset(self) -> None:
         self._solver = None
