@@ -47,9 +47,9 @@ class OsqpBackend(Backend):
 
     Args:
         eps_abs: absolute tolerance; ``eps_rel`` is 0.
-        max_iter: iteration limit. On ``random-reach`` 99 % of the solves take at most 400 iterations; the
-            rest mostly never converge (degenerate levels), and a cap of 10,000 made them cost milliseconds
-            each before the HQP fell back anyway.
+        max_iter: iteration limit. On ``random-reach``, 98.8 % of the solves take at most 1,000 iterations,
+            and 22 of the other 246 converge within 10,000 (a cap that made each of them cost milliseconds
+            before the HQP fell back).
     """
 
     name = "osqp"
