@@ -49,7 +49,8 @@ class HQP(Solver):
 
     Args:
         stack: the task stack (hard limits + levels).
-        backend: QP backend of every level: ``daqp`` (default), ``proxqp``, ``osqp`` or ``qpsolvers:<name>``.
+        backend: QP backend of every level: ``daqp`` (default), ``proxqp``, ``osqp``, ``clarabel`` or
+            ``qpsolvers:<name>``.
         tolerance: feasibility tolerance when accepting a closed-form step and when fixing a higher level's
             inequality rows [rad/s]; rows within ``max(tolerance, 1e-7)`` of a bound count as active.
         rank_tolerance: when fixing equality rows, directions whose QR pivot (column-pivoted, of the rows
@@ -57,7 +58,8 @@ class HQP(Solver):
             (or of 1) count as free.
         closed_form: take the closed-form step whenever it is optimal (False: always call the backend).
         fallback: backend tried when a level's backend fails (degenerate or badly conditioned levels), or
-            None. Its use is reported in ``Solution.message``.
+            None. Its use is reported in ``Solution.message``. The default, native ``clarabel`` (interior
+            point, robust), costs ≈ 60-90 µs a level, ``qpsolvers:clarabel`` ≈ 0.6-0.9 ms.
     """
 
     def __init__(
@@ -68,7 +70,7 @@ class HQP(Solver):
         tolerance: float = 1e-9,
         rank_tolerance: float = 1e-9,
         closed_form: bool = True,
-        fallback: str | None = "qpsolvers:clarabel",
+        fallback: str | None = "clarabel",
     ) -> None:
         super().__init__(stack)
         self.backend = backend

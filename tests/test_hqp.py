@@ -192,7 +192,7 @@ def test_a_failing_backend_falls_back_and_says_so() -> None:
     hqp = HQP(two_level_conflict(), closed_form=False)
     hqp._backends[1][0] = BrokenBackend()
     solution = hqp.solve(state_for(3))
-    assert solution.ok and "level 1: broken failed, solved by qpsolvers:clarabel" in solution.message
+    assert solution.ok and "level 1: broken failed, solved by clarabel" in solution.message
     np.testing.assert_allclose(solution.qdot, [0.5, -1.0, -1.0], atol=1e-6)
 
 
