@@ -87,6 +87,18 @@ def test_clarabel_updates_its_kept_solver_and_agrees_with_a_fresh_one() -> None:
     assert backend._solver is not kept
 
 
+def test_daqp_updates_box_only_problems_in_its_kept_workspace() -> None:
+    rng = np.random.default_rng(8)
+    backend, reference, kept = make_backend("daqp"), make_backend("clarabel"), None
+    for H, g, _, _, _, box_lo, box_hi in related_qps(rng, 7, 0, 30):
+        qp = (H, g, np.zeros((0, 7)), np.zeros(0), np.zeros(0), box_lo, box_hi)
+        (x, ok), (x_ref, ok_ref) = backend.solve(*qp), reference.solve(*qp)
+        assert ok and ok_ref
+        np.testing.assert_allclose(x, x_ref, atol=1e-6)
+        kept = kept or backend._model
+        assert backend._model is kept
+
+
 def test_proxqp_warm_starts_give_optima_not_stale_multipliers() -> None:
     """Box-only, badly conditioned levels (eigenvalues 2e-5 … 5, as the HQP's first QP level): with a warm
     start, ProxQP reports success at points up to 1e-2 worse than the optimum unless complementarity is

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import daqp
 import numpy as np
 
@@ -38,9 +40,11 @@ class DaqpBackend(Backend):
         box_hi: np.ndarray,
     ) -> tuple[np.ndarray, bool]:
         """See :meth:`Backend.solve`."""
+        if not A.shape[0]:  # a box-only problem gets one free row: an update needs rows (a setup costs 2×)
+            A, lower, upper = _free_row(A.shape[1])
         bupper = np.concatenate([box_hi, upper])
         blower = np.concatenate([box_lo, lower])
-        if self._model is not None and self._shape == A.shape and A.shape[0]:  # (update needs rows)
+        if self._model is not None and self._shape == A.shape:
             self._model.update(H=H, f=g, A=A, bupper=bupper, blower=blower)
             x, _, exitflag, _ = self._model.solve()
             if exitflag >= 1 and np.isfinite(x).all():  # a warm update can return NaN: then start afresh
@@ -59,3 +63,9 @@ class DaqpBackend(Backend):
     def reset(self) -> None:
         self._model = None
         self._shape = None
+
+
+@lru_cache(maxsize=8)
+def _free_row(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One row ``-inf ≤ 0·x ≤ inf`` on n variables (shared: daqp takes writeable buffers but only reads)."""
+    return np.zeros((1, n)), np.array([-np.inf]), np.array([np.inf])
