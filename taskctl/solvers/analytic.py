@@ -11,6 +11,7 @@ clamped to the stack's hard bounds (see :class:`~taskctl.solvers.base.ClosedForm
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -57,10 +58,18 @@ class Analytic6Dof(ClosedFormSolver):
         if self.locked_joint not in names:
             raise ValueError(f"locked joint {self.locked_joint!r} is not a joint of {names}")
         rows = pose_rows(self.task, state)
-        free = np.array([name != self.locked_joint for name in names])
+        free = _free_joints(names, self.locked_joint)
         J6 = rows.A[:, free]
         if J6.shape != (6, 6):
             raise ValueError(f"analytic6 needs 6×6 once {self.locked_joint} is locked, got {J6.shape}")
         qdot = np.zeros(len(names))
         qdot[free] = damped_pinv(J6, self.beta) @ rows.reference
         return qdot
+
+
+@lru_cache(maxsize=8)
+def _free_joints(names: tuple[str, ...], locked: str) -> np.ndarray:
+    """Indices of the joints other than ``locked`` (read-only)."""
+    free = np.array([k for k, name in enumerate(names) if name != locked])
+    free.flags.writeable = False
+    return free

@@ -120,6 +120,6 @@ def pose_rows(task: Task, state: State) -> Rows:
     ):
         if value is None or value.shape != shape:
             raise ValueError(f"{task.name}: needs a 6-D pose task with a {shape} {label}")
-        if not np.all(np.isfinite(value)):
+        if not math.isfinite(value.sum()):  # (a NaN or ±inf entry: not)
             raise ValueError(f"{task.name}: non-finite {label}")
     return rows

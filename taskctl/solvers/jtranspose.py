@@ -34,6 +34,7 @@ instead of 0.11 m). Unlike the 2020 node (which returned zeros, B12) this moves 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -46,6 +47,15 @@ WP_2020 = (20.0, 20.0, 20.0, 2.0, 2.0, 2.0)
 WP_BUSS = (3.0, 3.0, 3.0, 1.0, 1.0, 1.0)
 #: The default ``wp`` of each gain law.
 DEFAULT_WEIGHTS = {"buss": WP_BUSS, "norm": WP_2020}
+
+
+_ZERO_ERROR = np.zeros(6)
+_ZERO_ERROR.flags.writeable = False
+
+
+def _norm(vector: np.ndarray) -> float:
+    """Euclidean norm of a small vector."""
+    return math.sqrt(float(vector @ vector))
 
 
 def _weights(values: Sequence[float], label: str) -> np.ndarray:
@@ -122,11 +132,13 @@ class JacobianTranspose(ClosedFormSolver):
     def command(self, state: State) -> np.ndarray:
         """``(proportional displacement + Σ J_iᵀ·Kd·ė_i) / dt`` over the pose tasks [rad/s]."""
         rows = [pose_rows(task, state) for task in self.tasks]
-        errors = [np.zeros(6) if np.linalg.norm(row.error) <= self.dead_band else row.error for row in rows]
+        errors = [_ZERO_ERROR if _norm(row.error) <= self.dead_band else row.error for row in rows]
         displacement = self.proportional([row.jacobian for row in rows], errors)
         if not np.any(displacement) and any(np.any(error) for error in errors):
             raise ValueError("no descent direction: Jᵀ·W·e = 0 with the error outside the dead band")
-        return (displacement + sum(self._velocity_push(row, state) for row in rows)) / state.dt
+        if self.velocity_weights.any():
+            displacement = displacement + sum(self._velocity_push(row, state) for row in rows)
+        return displacement / state.dt
 
     def proportional(self, jacobians: Sequence[np.ndarray], errors: Sequence[np.ndarray]) -> np.ndarray:
         """The proportional joint displacement of one period [rad] for the tasks' Jacobians and errors."""

@@ -121,11 +121,13 @@ def as_floats(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=float)
 
 
+@njit(cache=True)
 def damped_pinv(J: np.ndarray, beta: float) -> np.ndarray:
     """Damped SVD inverse ``V·diag(σ / (σ² + p(σ)²))·Uᵀ`` (n×m) of an m×n matrix, ``p(σ) = exp(−β σ²)``.
 
     Here σ are the singular values of ``J`` itself (not of a normal matrix): the damping ``p(σ)²`` is 1 at a
     singularity and vanishes for well-conditioned directions, where the result equals the pseudo-inverse.
+    (Compiled; J a float array.)
     """
     U, sigma, Vt = np.linalg.svd(J, full_matrices=False)
     p = bell(sigma, beta)
