@@ -33,14 +33,7 @@ from numba import njit
 
 from taskctl.solution import LazyLevelReport, LevelReport
 from taskctl.solvers.base import ClosedFormSolver, elapsed_us
-from taskctl.solvers.regpinv import (
-    DEFAULT,
-    Regularization,
-    as_floats,
-    complement_gram,
-    inverse_psd,
-    normal_equations,
-)
+from taskctl.solvers.regpinv import DEFAULT, Regularization, as_floats, pinv_identity, pinv_pair
 from taskctl.stack import Stack
 from taskctl.task import Rows, State, Task
 
@@ -90,8 +83,7 @@ def _first_level(
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`icat_level` with ``Q = I``, rows scaled by ``scale`` (compiled)."""
     J = J * scale.reshape((-1, 1))
-    M, rhs = normal_equations(J, activation)
-    X_pinv = inverse_psd(M, beta, amplitude) @ rhs
+    X_pinv = pinv_identity(J, activation, beta, amplitude)
     W = J @ X_pinv
     return rho + X_pinv @ (W @ (scale * xdot - J @ rho)), np.eye(J.shape[1]) - X_pinv @ J
 
@@ -111,9 +103,7 @@ def _next_level(
     """:func:`icat_level` below the first level, rows scaled by ``scale`` (compiled)."""
     J = J * scale.reshape((-1, 1))
     X = J @ Q
-    M, rhs = normal_equations(X, activation)
-    X_pinv_Q = inverse_psd(M + complement_gram(Q, eta), beta, amplitude) @ rhs
-    X_pinv = inverse_psd(M, beta, amplitude) @ rhs
+    X_pinv_Q, X_pinv = pinv_pair(X, activation, Q, eta, beta, amplitude)
     W = X @ X_pinv_Q
     QX_pinv = Q @ X_pinv
     return rho + QX_pinv @ (W @ (scale * xdot - J @ rho)), Q - QX_pinv @ X

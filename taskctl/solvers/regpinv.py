@@ -73,18 +73,17 @@ class Regularization:
         ``(Xᵀ·A·X + η·(I − Q)ᵀ(I − Q) + V·P·Vᵀ)⁻¹ · Xᵀ·A·A``, ``V·Σ·Vᵀ`` the decomposition of the bracketed
         sum without the regularizer.
         """
-        M, rhs = normal_equations(as_floats(X), as_floats(activation))
-        if Q is not None:
-            M += complement_gram(as_floats(Q), self.eta)
-        return self.inverse_psd(M) @ rhs
+        X, activation = as_floats(X), as_floats(activation)
+        if Q is None:
+            return pinv_identity(X, activation, self.beta, self.amplitude)
+        return pinv_pair(X, activation, as_floats(Q), self.eta, self.beta, self.amplitude)[0]
 
     def pinv_pair(
         self, X: np.ndarray, activation: np.ndarray, Q: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """``(X^{#,A,Q}, X^{#,A,I})`` sharing one normal matrix: the two inverses of an iCAT level."""
-        M, rhs = normal_equations(as_floats(X), as_floats(activation))
-        with_q = self.inverse_psd(M + complement_gram(as_floats(Q), self.eta))
-        return with_q @ rhs, self.inverse_psd(M) @ rhs
+        X, activation, Q = as_floats(X), as_floats(activation), as_floats(Q)
+        return pinv_pair(X, activation, Q, self.eta, self.beta, self.amplitude)
 
 
 #: The 2020 constants (``utilities.h``): η = 5, β = −ln 0.5 / 1e−6 (p = ½·amplitude at σ = 1e−3), amplitude 1.
@@ -103,17 +102,27 @@ def inverse_psd(M: np.ndarray, beta: float, amplitude: float) -> np.ndarray:
 
 
 @njit(cache=True)
-def normal_equations(X: np.ndarray, activation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(Xᵀ·A·X, Xᵀ·A·A)`` with ``A = diag(activation)`` (compiled)."""
-    XtA = X.T * activation
-    return XtA @ X, XtA * activation
+def pinv_identity(X: np.ndarray, activation: np.ndarray, beta: float, amplitude: float) -> np.ndarray:
+    """``X^{#,A,I}`` (see :meth:`Regularization.pinv`) of C-contiguous arrays (compiled)."""
+    M, rhs = _normal_equations(X, activation)
+    return inverse_psd(M, beta, amplitude) @ rhs
 
 
 @njit(cache=True)
-def complement_gram(Q: np.ndarray, eta: float) -> np.ndarray:
-    """``η·(I − Q)ᵀ(I − Q)`` (compiled)."""
+def pinv_pair(
+    X: np.ndarray, activation: np.ndarray, Q: np.ndarray, eta: float, beta: float, amplitude: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(X^{#,A,Q}, X^{#,A,I})`` (see :meth:`Regularization.pinv_pair`) of C-contiguous arrays (compiled)."""
+    M, rhs = _normal_equations(X, activation)
     IQ = np.eye(Q.shape[0]) - Q
-    return eta * (IQ.T @ IQ)
+    return inverse_psd(M + eta * (IQ.T @ IQ), beta, amplitude) @ rhs, inverse_psd(M, beta, amplitude) @ rhs
+
+
+@njit(cache=True)
+def _normal_equations(X: np.ndarray, activation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(Xᵀ·A·X, Xᵀ·A·A)`` with ``A = diag(activation)``."""
+    XtA = X.T * activation
+    return XtA @ X, XtA * activation
 
 
 def as_floats(a: np.ndarray) -> np.ndarray:
