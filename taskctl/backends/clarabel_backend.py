@@ -9,6 +9,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from taskctl.backends.base import Backend
+from taskctl.hqp_rows import identity
 
 
 class ClarabelBackend(Backend):
@@ -47,7 +48,7 @@ class ClarabelBackend(Backend):
     ) -> tuple[np.ndarray, bool]:
         """See :meth:`Backend.solve`."""
         n = H.shape[0]
-        eye, triu = _eye(n), _upper_indices(n)
+        eye, triu = identity(n), _upper_indices(n)
         sides = [(A, upper, 1.0), (A, lower, -1.0), (eye, box_hi, 1.0), (eye, box_lo, -1.0)]
         finite = [np.isfinite(bound) for _, bound, _ in sides]
         G = np.concatenate([sign * rows[keep] for (rows, _, sign), keep in zip(sides, finite, strict=True)])
@@ -69,11 +70,6 @@ class ClarabelBackend(Backend):
     def reset(self) -> None:
         self._solver = None
         self._structure = None
-
-
-@cache
-def _eye(n: int) -> np.ndarray:
-    return np.eye(n)
 
 
 @cache
