@@ -6,9 +6,10 @@ part. BROAD's optical orientation is already synchronised and aligned to the IMU
 alignment is fitted. For 6D filters heading is unobservable: their inclination is the fair figure.
 
 Translation: at each detected rest→motion onset, the position error after 1, 2, 3, 5 s of plain double
-integration (v0 = 0) and of the translation filter (clutch engaged at the onset, ZUPT, with its default
-velocity leak and without), all on VQF 9D world acceleration, against the optical displacement. Last, the
-wall time of one ``Pipeline.update``.
+integration (v0 = 0) and of the translation filter (fed from the start of the rest before the onset, as the
+live pipeline is, clutch engaged at the onset; its default and two variants: a 10 s velocity leak, rest bias
+estimation), all on VQF 9D world acceleration, against the optical displacement. Last, the wall time of one
+``Pipeline.update``.
 """
 
 from __future__ import annotations
@@ -34,11 +35,13 @@ from estimators.translation import TranslationFilter
 
 DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "broad"
 HORIZONS = (1.0, 2.0, 3.0, 5.0)  # s
-TRANSLATION_METHODS = {  # label -> velocity leak time [s] of the translation filter (None: plain integration)
+TRANSLATION_METHODS = {  # label -> TranslationFilter options (None: plain double integration)
     "double integration": None,
-    "translation filter": TranslationFilter().leak_time,
-    "translation filter, no leak": np.inf,
+    "translation filter": {},
+    "translation filter, 10 s leak": {"leak_time": 10.0},
+    "translation filter, rest bias": {"bias_walk": 1e-3},
 }
+LOOKBACK = 5.0  # s of the rest before an onset that the translation filter sees (disengaged)
 ESTIMATORS = {  # label -> (filter name, options)
     "vqf 9D": ("vqf", {"magnetometer": True}),
     "vqf 6D": ("vqf", {}),
@@ -156,11 +159,11 @@ def translation_results(trials: list[BroadTrial]) -> dict:
         onsets, rest = detect_onsets(recording)
         for onset in onsets:
             world = specific_force - np.array([0.0, 0.0, onset.gravity])
-            for method, leak_time in TRANSLATION_METHODS.items():
-                if leak_time is None:
+            for method, options in TRANSLATION_METHODS.items():
+                if options is None:
                     path = _double_integration(recording.t, world, onset.index)
                 else:
-                    path = _filtered(recording.t, world, rest, onset.index, leak_time)
+                    path = _filtered(recording.t, world, rest, onset.index, options)
                 for horizon, error in _horizon_errors(recording.t, path, trial.opt_pos, onset.index).items():
                     errors[method].setdefault(horizon, []).append(error)
     summary: dict = {"onsets": 0, "methods": {}}
@@ -190,15 +193,19 @@ def _double_integration(t: np.ndarray, world: np.ndarray, start: int) -> np.ndar
     return np.vstack([np.zeros(3), np.cumsum(0.5 * (velocity[1:] + velocity[:-1]) * dt, axis=0)])
 
 
-def _filtered(t: np.ndarray, world: np.ndarray, rest: np.ndarray, start: int, leak_time: float) -> np.ndarray:
-    """Positions of the translation filter engaged at the onset."""
-    part = _window(t, start)
-    tt, a, still = t[part], world[part], rest[part]
-    kf = TranslationFilter(leak_time=leak_time)
+def _filtered(t: np.ndarray, world: np.ndarray, rest: np.ndarray, start: int, options: dict) -> np.ndarray:
+    """Positions (relative to the onset) of the translation filter: disengaged over the ``LOOKBACK`` before
+    the onset (it sees the rest there, as the live pipeline does), engaged at the onset."""
+    stop = min(_window(t, start).stop, t.size)
+    first = max(int(np.searchsorted(t, t[start] - LOOKBACK)), 1)
+    kf = TranslationFilter(**options)
+    for i in range(first, start):
+        kf.update(t[i] - t[i - 1], world[i], bool(rest[i]))
     kf.clutch(True)
-    positions = np.zeros((tt.size, 3))
-    for i in range(1, tt.size):
-        positions[i] = kf.update(tt[i] - tt[i - 1], a[i], bool(still[i])).position
+    origin = kf.update(t[start] - t[start - 1], world[start], bool(rest[start])).position
+    positions = np.zeros((stop - start, 3))
+    for k, i in enumerate(range(start + 1, stop), start=1):
+        positions[k] = kf.update(t[i] - t[i - 1], world[i], bool(rest[i])).position - origin
     return positions
 
 

@@ -91,3 +91,8 @@ def test_bench_on_broad_slices(tmp_path: Path, shared_data: Path) -> None:
     assert results["orientation"]["vqf 9D"]["mean"]["total"] < 4.0
     assert results["orientation"]["vqf 6D"]["mean"]["inclination"] < 2.0
     assert results["mekf_over_vqf6d_inclination"] <= 1.25
+    methods = results["translation"]["methods"]
+    for horizon, plain in methods["double integration"].items():  # the filter never costs accuracy
+        filtered = methods["translation filter"][horizon]
+        assert filtered["median_cm"] <= plain["median_cm"] + 1e-6, horizon
+        assert filtered["p90_cm"] <= plain["p90_cm"] + 1e-6, horizon

@@ -25,7 +25,7 @@ EE = pin.SE3(pin.rpy.rpyToMatrix(0.1, 1.2, -0.4), np.array([0.6, 0.3, 0.2]))
 
 def translation(position: np.ndarray, velocity: np.ndarray | None = None) -> TranslationState:
     return TranslationState(
-        np.asarray(position, float), np.zeros(3) if velocity is None else velocity, np.eye(6)
+        np.asarray(position, float), np.zeros(3) if velocity is None else velocity, np.zeros(3), np.eye(3)
     )
 
 
