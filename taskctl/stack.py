@@ -7,7 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from taskctl.task import Limit, State, Task
+from taskctl.model import RobotModel
+from taskctl.task import Limit, State, Task, TaskError
 
 TaskEntry = Task | tuple[Task, float]
 
@@ -48,6 +49,7 @@ class Stack:
         limits: hard velocity-bound limits, intersected into one box every level respects.
         damping, singular_damping, singular_threshold: of every level (see :class:`Level`), a single value
             or one per level.
+        model: the robot the stack is for: when given, :meth:`check` runs here, at construction.
     """
 
     def __init__(
@@ -57,6 +59,8 @@ class Stack:
         damping: float | Sequence[float] = 1e-6,
         singular_damping: float | Sequence[float] = 0.0,
         singular_threshold: float | Sequence[float] = 0.02,
+        *,
+        model: RobotModel | None = None,
     ) -> None:
         if len(levels) == 0:
             raise ValueError("a stack needs at least one level")
@@ -76,6 +80,14 @@ class Stack:
             if task.name in self._by_name:
                 raise ValueError(f"two tasks are named {task.name!r}; give them distinct names")
             self._by_name[task.name] = task
+        if model is not None:
+            self.check(model)
+
+    def check(self, model: RobotModel) -> None:
+        """Check that every task can work on ``model`` (e.g. that its frames exist): ``ValueError`` naming
+        the task otherwise (see :meth:`taskctl.task.Task.check`)."""
+        for task in self.tasks():
+            task.check(model)
 
     def tasks(self) -> list[Task]:
         """Every task, level by level."""
@@ -89,7 +101,13 @@ class Stack:
             raise KeyError(f"no task named {name!r}; tasks: {sorted(self._by_name)}") from None
 
     def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
-        """Intersection of all hard limits' bounds on qdot [rad/s] (±inf where nothing bounds a joint)."""
+        """Intersection of all hard limits' bounds on qdot [rad/s] (±inf where nothing bounds a joint).
+
+        Raises:
+            TaskError: naming the joints, when the limits' bounds are NaN, of the wrong shape, or cross (no
+                velocity satisfies them all: e.g. a velocity limit scaled below the rate that a position limit
+                demands to bring a joint back in).
+        """
         if not self.limits:
             n = state.model.nq
             return np.full(n, -np.inf), np.full(n, np.inf)
@@ -98,8 +116,17 @@ class Stack:
             lo, hi = limit.bounds(state)
             lower, upper = np.maximum(lower, lo), np.minimum(upper, hi)
         if len(self.limits) == 1:
-            lower = np.array(lower, dtype=float)  # (the caller's own array, as with several limits)
-        return lower, np.maximum(upper, lower)
+            lower, upper = np.array(lower, dtype=float), np.array(upper, dtype=float)  # (not the limit's own)
+        n = state.model.nq
+        if lower.shape != (n,) or upper.shape != (n,):
+            raise TaskError(
+                f"the hard limits gave bounds of shapes {lower.shape}, {upper.shape} for {n} joints"
+            )
+        if not (lower <= upper).all():  # (False for a NaN bound)
+            bad = np.flatnonzero(~(lower <= upper)).tolist()
+            limits = ", ".join(limit.name for limit in self.limits)
+            raise TaskError(f"the hard limits ({limits}) are NaN or cross at joint indices {bad}")
+        return lower, upper
 
     def reset(self) -> None:
         """Reset every task's internal history."""

@@ -39,13 +39,21 @@ class State:
 class Rows:
     """The rows a task contributes at one tick: ``lower <= A @ qdot <= upper``.
 
+    A row is an equality row when ``lower == upper`` (by value: solvers compare the entries, never the
+    arrays' identity), an inequality row when ``lower < upper`` (±inf for a free side); ``lower > upper`` or a
+    NaN bound is invalid, and every solver then fails the tick naming the task (:func:`check_rows`). Build
+    rows with :meth:`equality` or :meth:`inequality`.
+
     Attributes:
         A: m×n task matrix.
         lower, upper: m bounds (equal for equality rows; ±inf for a free side).
-        activation: m values in [0, 1]: how active each row is (1 for plain equality rows; iCAT-style
-            raised-cosine values for inequality tasks). Solvers may blend rows with it.
-        reference: m desired values of ``A @ qdot`` for closed-form solvers (equal to ``lower`` for equality
-            rows; for an inequality row, the rate that moves back toward the safe band).
+        activation: m values in [0, 1] or None. None (the default of :meth:`inequality`) lets each solver
+            derive it from the bounds: iCAT activates an inequality row exactly while its bound would be
+            crossed. A task may give its own (iCAT's raised cosine of a band): iCAT then blends the row in
+            with it, and still enforces the bounds. 1 for equality rows.
+        reference: m desired values of ``A @ qdot`` for iCAT's active rows, or None (derived: ``lower`` for
+            an equality row; for an inequality row the bound it would cross). A task that gives its own
+            activation gives its reference too (e.g. the rate back toward a safe band).
         error: the task-space error where the task has one (e.g. ``[position; rotation vector]`` in the base
             frame, m and rad), else None.
         jacobian: the task Jacobian where the task has one (usually ``A``), else None.
@@ -55,8 +63,8 @@ class Rows:
     A: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
-    activation: np.ndarray
-    reference: np.ndarray
+    activation: np.ndarray | None = None
+    reference: np.ndarray | None = None
     error: np.ndarray | None = None
     jacobian: np.ndarray | None = None
     feedforward: np.ndarray | None = None
@@ -84,6 +92,64 @@ class Rows:
         """Rows asking for ``A @ qdot == b``, fully active."""
         b = np.asarray(b, dtype=float)
         return cls(A, b, b, np.ones(b.shape[0]), b, error, jacobian, feedforward)
+
+    @classmethod
+    def inequality(
+        cls,
+        A: np.ndarray,
+        lower: np.ndarray | float = -np.inf,
+        upper: np.ndarray | float = np.inf,
+        *,
+        activation: np.ndarray | None = None,
+        reference: np.ndarray | None = None,
+        jacobian: np.ndarray | None = None,
+    ) -> Rows:
+        """Rows asking for ``lower <= A @ qdot <= upper`` (a scalar bound applies to every row; ±inf: free).
+
+        Without ``activation`` and ``reference`` the solvers derive them (see the class docstring); give
+        both or neither.
+        """
+        if (activation is None) != (reference is None):
+            raise ValueError("give both activation and reference, or neither")
+        m = np.shape(A)[0]
+        lower = np.broadcast_to(np.asarray(lower, dtype=float), (m,)).copy()
+        upper = np.broadcast_to(np.asarray(upper, dtype=float), (m,)).copy()
+        return cls(A, lower, upper, activation, reference, jacobian=jacobian)
+
+
+class TaskError(ValueError):
+    """A task (or hard limit) raised, or returned rows no solver can use; the message names the task."""
+
+
+def check_rows(name: str, rows: Rows, n: int) -> None:
+    """Raise :class:`TaskError` naming task ``name`` when its rows cannot be solved for ``n`` joints: wrong
+    shapes, a non-finite matrix entry, a NaN or crossed bound (``lower > upper``), an equality value that is
+    not finite, or an activation/reference of the wrong shape or not finite."""
+    A, lower, upper = (np.asarray(v) for v in (rows.A, rows.lower, rows.upper))
+    m = A.shape[0] if A.ndim == 2 else -1
+    if A.shape != (m, n) or lower.shape != (m,) or upper.shape != (m,):
+        shapes = f"A{A.shape}, lower{lower.shape}, upper{upper.shape}"
+        raise TaskError(f"{name}: rows of shapes {shapes} for {n} joints")
+    for label, value in (("activation", rows.activation), ("reference", rows.reference)):
+        if value is not None and (np.shape(value) != (m,) or not np.isfinite(value).all()):
+            raise TaskError(f"{name}: {label} must be {m} finite values")
+    if not np.isfinite(A).all():
+        raise TaskError(f"{name}: non-finite entries in A")
+    if np.isnan(lower).any() or np.isnan(upper).any():
+        raise TaskError(f"{name}: NaN bounds at rows {np.flatnonzero(np.isnan(lower) | np.isnan(upper))}")
+    crossed = lower > upper
+    if crossed.any():
+        raise TaskError(f"{name}: crossed bounds (lower > upper) at rows {np.flatnonzero(crossed)}")
+    if (lower == np.inf).any() or (upper == -np.inf).any():
+        raise TaskError(f"{name}: a row with lower = +inf or upper = -inf cannot be met")
+
+
+def task_rows(task: Task, state: State) -> Rows:
+    """``task.rows(state)``; whatever the task raises comes out as a :class:`TaskError` naming it."""
+    try:
+        return task.rows(state)
+    except Exception as exc:
+        raise TaskError(f"{task.name}: {type(exc).__name__}: {exc}") from exc
 
 
 @dataclass
@@ -114,8 +180,46 @@ class Task(ABC):
         """
         return False
 
+    def check(self, model: RobotModel) -> None:  # noqa: B027 - optional hook
+        """Raise ``ValueError`` naming the task when it cannot work on ``model`` (e.g. an unknown frame);
+        called by :meth:`taskctl.stack.Stack.check` when the stack is built for a model."""
+
     def reset(self) -> None:  # noqa: B027 - optional hook, most tasks are stateless
         """Forget any internal history (called by the controller's reset)."""
+
+
+class PoseTask(Task):
+    """The explicit protocol of a frame-pose tracking task (what pose-only solvers such as ``jtranspose`` and
+    ``analytic6`` follow).
+
+    Its rows are the frame's twist rows ``J·qdot = desired`` ([linear; angular], base frame), restricted to
+    :attr:`full_pose` or not, with ``error`` = ``[p_ref − p; ρ]`` [m; rad], ``jacobian`` = J and
+    ``feedforward`` = the target twist, on the same rows.
+
+    Attributes:
+        frame: the tracked frame of the robot model.
+    """
+
+    frame: str
+
+    @property
+    def full_pose(self) -> bool:
+        """True when the rows are all six ``[x y z rx ry rz]`` (no mask)."""
+        return True
+
+
+class Constraint(Task):
+    """A task whose rows are all inequality rows (``lower < upper``): a region to stay in, not a motion.
+
+    Every solver keeps its rows (the HQP slacks them only where the hierarchy is infeasible); pose-only
+    solvers enforce them by a least-norm correction of their command.
+    """
+
+
+class Objective(Task):
+    """A low-priority preference (minimum velocity, posture): solvers with a null space (HQP, iCAT) pursue
+    it in the higher levels' null space; pose-only solvers, which have none, leave it out and list it in
+    their ``unpursued`` attribute."""
 
 
 @dataclass

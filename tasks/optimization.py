@@ -7,12 +7,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from taskctl.task import Rows, State, Task
+from taskctl.model import RobotModel
+from taskctl.task import Objective, Rows, State
 from tasks._arrays import identity, ones, zeros
 
 
 @dataclass(eq=False)
-class MinJointVelocity(Task):
+class MinJointVelocity(Objective):
     """Minimum joint velocity ``qdot = 0`` (A = I) [rad/s]; last, it picks the least-norm motion."""
 
     def rows(self, state: State) -> Rows:
@@ -27,7 +28,7 @@ class MinJointVelocity(Task):
 
 
 @dataclass(eq=False)
-class Posture(Task):
+class Posture(Objective):
     """Move toward a preferred configuration: ``qdot = gain·(q_pref − q)`` [rad/s].
 
     Attributes:
@@ -51,11 +52,22 @@ class Posture(Task):
             raise ValueError(f"q_pref must be a finite vector, got {q_pref!r}")
         self.q_pref = q_pref
 
+    def check(self, model: RobotModel) -> None:
+        """``ValueError`` naming the task when ``q_pref`` does not have one entry per joint of ``model``."""
+        if self.q_pref.shape != (model.nq,):
+            raise ValueError(
+                f"{self.name}: q_pref has {self.q_pref.shape[0]} entries, the model {model.nq} joints"
+            )
+
+    def error(self, model: RobotModel) -> np.ndarray:
+        """``q_pref − q`` at the model's last update [rad]."""
+        self.check(model)
+        return self.q_pref - model.q
+
     def rows(self, state: State) -> Rows:
         """Equality rows ``I·qdot = gain·(q_pref − q)``, with error ``q_pref − q`` [rad]."""
         n = state.model.nq
-        if self.q_pref.shape != (n,):
-            raise ValueError(f"{self.name}: q_pref has {self.q_pref.shape[0]} entries, the model {n} joints")
+        self.check(state.model)
         eye = identity(n)
         desired = self._rate(state.q, None)
         return Rows(eye, desired, desired, ones(n), desired, self.q_pref - state.q, eye, zeros(n))

@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 
 from taskctl.model import RobotModel
-from taskctl.task import Limit, Rows, State, Task
+from taskctl.task import Constraint, Limit, Rows, State
 from tasks._arrays import frozen, identity, zeros
 
 
@@ -130,7 +130,7 @@ class JointVelocityLimits(Limit):
 
 
 @dataclass(eq=False)
-class JointLimitTask(Task):
+class JointLimitTask(Constraint):
     """Keep the joints out of a band of width ``margin`` inside their position limits (an inequality task).
 
     Rows: ``A = I``; ``lower``/``upper`` are the approach bounds (see :func:`approach_bounds`) of the

@@ -17,7 +17,7 @@ from numba import njit
 from taskctl.geometry import pose_error_into
 from taskctl.model import RobotModel
 from taskctl.reference import Reference
-from taskctl.task import Rows, State, Task
+from taskctl.task import PoseTask, Rows, State
 from tasks._arrays import ones
 
 Mask = str | Sequence[bool] | None
@@ -77,7 +77,7 @@ def _determinant(R: np.ndarray) -> float:
 
 
 @dataclass(eq=False)
-class FrameTarget(Task):
+class FrameTarget(PoseTask):
     """Common part of frame-pose tracking tasks: the frame, the row mask and the target.
 
     Attributes:
@@ -95,6 +95,18 @@ class FrameTarget(Task):
         if not self.name:
             self.name = f"{type(self).__name__}[{self.frame}]"
         self._rows = _mask_indices(self.mask)
+
+    @property
+    def full_pose(self) -> bool:
+        """True without a mask (all six rows)."""
+        return self._rows is None
+
+    def check(self, model: RobotModel) -> None:
+        """``ValueError`` naming the task when its frame is not a frame of ``model``."""
+        try:
+            model.frame_id(self.frame)
+        except KeyError as exc:
+            raise ValueError(f"{self.name}: {exc.args[0]}") from None
 
     def set_target(
         self, pose: pin.SE3 | Reference, twist: np.ndarray | None = None, accel: np.ndarray | None = None

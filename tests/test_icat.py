@@ -12,7 +12,7 @@ import robots.baxter as baxter
 from robots.baxter import dh
 from taskctl.solution import Status
 from taskctl.solvers import DEFAULT, ICAT, SOFAR_2020, Regularization, icat_level
-from taskctl.solvers.icat import LevelRows
+from taskctl.solvers.icat import IcatLevel
 from taskctl.stack import Stack
 from taskctl.task import Rows, State
 from tasks import FramePose, JointLimitTask, JointVelocityLimits
@@ -182,7 +182,7 @@ def test_invalid_levels_are_rejected(arm) -> None:
 
 
 def test_level_report_measures_excess_and_active_rows() -> None:
-    rows = LevelRows(
+    rows = IcatLevel(
         A=np.eye(3),
         lower=np.array([0.0, -np.inf, 1.0]),
         upper=np.array([0.0, 2.0, np.inf]),
@@ -253,7 +253,9 @@ def test_non_finite_activations_or_matrices_are_rejected() -> None:
             return Rows(self.A, self.b, self.b, np.full(7, np.nan), self.b)
 
     solution = ICAT(Stack([[NanActivation()]])).solve(state)
-    assert solution.status is Status.FAILED and "non-finite" in solution.message
+    assert (
+        solution.status is Status.FAILED and "NanActivation: activation must be 7 finite" in solution.message
+    )
     with pytest.raises(np.linalg.LinAlgError):
         icat_level(np.zeros(7), None, np.full((2, 7), np.inf), np.ones(2), np.zeros(2))
 

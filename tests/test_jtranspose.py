@@ -15,7 +15,7 @@ from taskctl.solution import Status
 from taskctl.solvers import JacobianTranspose
 from taskctl.solvers.jtranspose import WP_2020, WP_BUSS, buss_step
 from taskctl.stack import Stack
-from taskctl.task import Rows, State, Task
+from taskctl.task import PoseTask, Rows, State
 from tasks import FramePose, JointVelocityLimits, MinJointVelocity, standard_stack
 
 GAINS = ["buss", "norm"]
@@ -163,7 +163,7 @@ def test_large_error_is_clamped_to_the_hard_bounds(gain: str) -> None:
 
 
 @dataclass
-class ZeroJacobianPose(Task):
+class ZeroJacobianPose(PoseTask):
     """A pose task with a given error and an all-zero Jacobian (no joint moves the frame)."""
 
     frame: str = "left_gripper"
@@ -197,8 +197,8 @@ def test_bad_configuration() -> None:
     model, q0, stack = arm_stack()
     position_only = FramePose("left_gripper", mask="position")
     position_only.set_target_from_model(model)
-    failed = JacobianTranspose(Stack([[position_only]])).solve(make_state(model, q0))
-    assert failed.status is Status.FAILED and "6-D pose task" in failed.message
+    with pytest.raises(ValueError, match="cannot honour FramePose.left_gripper.: it follows 6-D pose tasks"):
+        JacobianTranspose(Stack([[position_only]]))
     with pytest.raises(ValueError, match="six finite"):
         JacobianTranspose(stack, weights=[1, 2, 3])
     with pytest.raises(ValueError, match="not all be zero"):
@@ -208,7 +208,7 @@ def test_bad_configuration() -> None:
     for step in (0.0, 1.5, float("nan")):
         with pytest.raises(ValueError, match="step must be in"):
             JacobianTranspose(stack, step=step)
-    with pytest.raises(ValueError, match="no pose-tracking task"):
+    with pytest.raises(ValueError, match="no pose task"):
         JacobianTranspose(Stack([[MinJointVelocity()]]))
 
 

@@ -10,10 +10,10 @@ from solver_cases import TASK, FixedRows, arm_stack, make_state
 
 from taskctl.solution import Status
 from taskctl.solvers import make
-from taskctl.solvers.base import ClosedFormSolver, check_state, clamp, pose_rows, pose_tasks, scale_into
+from taskctl.solvers.base import ClosedFormSolver, check_state, clamp, keep_rows, pose_rows, scale_into
 from taskctl.stack import Stack
-from taskctl.task import Rows, State, Task
-from tasks import FramePose, MinJointVelocity
+from taskctl.task import PoseTask, Rows, State
+from tasks import FramePose, JointLimitTask, MinJointVelocity, Posture
 
 
 class Constant(ClosedFormSolver):
@@ -90,14 +90,45 @@ def test_scale_into() -> None:
     np.testing.assert_array_equal(scale_into(np.array([0.5, -1.0]), np.array([1.0, 1.0])), [0.5, -1.0])
 
 
-def test_pose_tasks_by_frame_or_name() -> None:
+def test_pose_followers_follow_pose_tasks_by_type_or_name() -> None:
     stack = arm_stack()[2]
-    assert [t.name for t in pose_tasks(stack)] == [TASK]
-    assert pose_tasks(stack, TASK) == [stack.task(TASK)]
+    solver = make("jtranspose", stack)
+    assert [t.name for t in solver.tasks] == [TASK]
+    assert [t.name for t in solver.constraints] == ["JointLimitTask"]
+    assert solver.unpursued == ("Posture", "MinJointVelocity")
+    assert make("jtranspose", stack, task=TASK).tasks == [stack.task(TASK)]
     with pytest.raises(KeyError):
-        pose_tasks(stack, "nope")
-    with pytest.raises(ValueError, match="no pose-tracking task"):
-        pose_tasks(Stack([[MinJointVelocity()]]))
+        make("jtranspose", stack, task="nope")
+    with pytest.raises(ValueError, match="no pose task"):
+        make("jtranspose", Stack([[MinJointVelocity()]]))
+
+
+@pytest.mark.parametrize("name", ["jtranspose", "analytic6"])
+def test_pose_followers_refuse_what_they_cannot_honour(name: str) -> None:
+    pose = FramePose("left_gripper")
+    cases = {
+        "FixedRows": Stack([[FixedRows()], [pose]]),  # a user task of no declared kind
+        "JointLimitTask": Stack([[pose], [JointLimitTask()]]),  # a constraint below the pose task
+        "Posture": Stack([[Posture([0.0] * 7)], [pose]]),  # an objective above it
+        "FramePose[left_gripper]": Stack([[FramePose("left_gripper", mask="position")]]),  # not 6-D
+    }
+    for refused, stack in cases.items():
+        with pytest.raises(ValueError, match=rf"{name} cannot honour {refused.replace('[', '.')}"):
+            make(name, stack)
+    with pytest.raises(ValueError, match="a pose task other than the selected"):
+        make(name, Stack([[pose, FramePose("right_gripper")]]), task=pose.name)
+
+
+def test_keep_rows_is_the_least_norm_correction() -> None:
+    A = np.array([[0.0, 0.0, 1.0], [1.0, 1.0, 0.0]])
+    lower, upper = np.array([-0.5, -np.inf]), np.array([np.inf, 1.0])
+    kept = keep_rows(np.array([0.0, 0.0, -1.0]), A, lower, upper)
+    np.testing.assert_allclose(kept, [0.0, 0.0, -0.5])  # only the crossed row's direction moves
+    kept = keep_rows(np.array([2.0, 0.0, -1.0]), A, lower, upper)
+    np.testing.assert_allclose(kept, [1.5, -0.5, -0.5])  # both crossed: held at their bounds, least norm
+    np.testing.assert_array_equal(
+        keep_rows(np.array([0.5, 0.2, 1.0]), A, lower, upper), [0.5, 0.2, 1.0]
+    )  # nothing to do
 
 
 def test_pose_rows_needs_a_six_dimensional_pose_task() -> None:
@@ -113,7 +144,7 @@ def test_pose_rows_needs_a_six_dimensional_pose_task() -> None:
 
 
 @dataclass
-class BrokenPose(Task):
+class BrokenPose(PoseTask):
     """A pose task whose Jacobian went non-finite (e.g. a corrupted model)."""
 
     frame: str = "left_gripper"

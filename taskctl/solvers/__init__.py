@@ -6,7 +6,7 @@
 """
 
 from taskctl.solvers.analytic import Analytic6Dof
-from taskctl.solvers.base import ClosedFormSolver
+from taskctl.solvers.base import ClosedFormSolver, PoseFollower
 from taskctl.solvers.icat import ICAT, icat_level
 from taskctl.solvers.jtranspose import JacobianTranspose
 from taskctl.solvers.registry import DEFAULT_CHAIN, describe, make, names
@@ -21,6 +21,7 @@ __all__ = [
     "ICAT",
     "Analytic6Dof",
     "ClosedFormSolver",
+    "PoseFollower",
     "JacobianTranspose",
     "Regularization",
     "Weighter",

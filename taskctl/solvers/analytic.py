@@ -15,7 +15,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from taskctl.solvers.base import ClosedFormSolver, pose_rows, pose_tasks
+from taskctl.solvers.base import PoseFollower, pose_rows
 from taskctl.solvers.regpinv import damped_pinv
 from taskctl.stack import Stack
 from taskctl.task import State
@@ -24,13 +24,14 @@ from taskctl.task import State
 BETA_ANALYTIC = -math.log(0.5) / 1e-5
 
 
-class Analytic6Dof(ClosedFormSolver):
+class Analytic6Dof(PoseFollower):
     """Damped inverse of the 6×6 Jacobian with one joint locked (module docstring).
 
     Args:
-        stack: hard limits and the (single) pose-tracking task.
+        stack: hard limits and the (single) pose task; its other tasks must be constraints (kept, not
+            moving the locked joint) or objectives (left out), see :class:`~taskctl.solvers.PoseFollower`.
         locked_joint: name of the locked joint (2020: joint 3 = ``left_e0``).
-        task: name of the pose-tracking task (default: the stack's only task that names a frame).
+        task: name of the pose task (default: the stack's only :class:`~taskctl.task.PoseTask`).
         beta: bell constant of the damping [1/σ²], > 0.
     """
 
@@ -44,13 +45,13 @@ class Analytic6Dof(ClosedFormSolver):
         task: str | None = None,
         beta: float = BETA_ANALYTIC,
     ) -> None:
-        super().__init__(stack)
-        tasks = pose_tasks(stack, task)
-        if len(tasks) != 1:
-            raise ValueError(f"analytic6 follows one pose task, the stack has {[t.name for t in tasks]}")
+        self.locked_joints = (locked_joint,)
+        super().__init__(stack, task)
+        if len(self.tasks) != 1:
+            raise ValueError(f"analytic6 follows one pose task, the stack has {[t.name for t in self.tasks]}")
         if not (np.isfinite(beta) and beta > 0):
             raise ValueError(f"beta must be positive and finite, got {beta}")
-        self.task, self.locked_joint, self.beta = tasks[0], locked_joint, float(beta)
+        self.task, self.locked_joint, self.beta = self.tasks[0], locked_joint, float(beta)
 
     def command(self, state: State) -> np.ndarray:
         """The damped 6-dof solution with 0 on the locked joint [rad/s]."""

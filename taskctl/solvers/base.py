@@ -10,10 +10,11 @@ import numpy as np
 
 from taskctl.solution import LevelReport, Solution, Solver, Status
 from taskctl.stack import Stack
-from taskctl.task import Rows, State, Task
+from taskctl.task import Constraint, Objective, PoseTask, Rows, State, Task, check_rows, task_rows
 
-#: Errors a solve turns into a failed Solution instead of raising into the control loop.
-SOLVE_ERRORS = (ValueError, KeyError, RuntimeError, np.linalg.LinAlgError, FloatingPointError)
+#: What a solve turns into a failed Solution instead of raising into the control loop: any error (a task's or
+#: limit's code is the user's; its exception is reported with the task's name).
+SOLVE_ERRORS = (Exception,)
 
 
 def check_state(state: State) -> None:
@@ -60,6 +61,10 @@ class ClosedFormSolver(Solver):
     def command(self, state: State) -> np.ndarray:
         """The unclamped joint velocity command (n,) [rad/s]; may raise one of ``SOLVE_ERRORS``."""
 
+    def corrected(self, qdot: np.ndarray, state: State) -> np.ndarray:
+        """``qdot`` corrected before saturation (unchanged by default; see :class:`PoseFollower`)."""
+        return qdot
+
     def reports(self, qdot: np.ndarray) -> list[LevelReport]:
         """Per-level reports of the last command at the returned ``qdot`` (none by default)."""
         return []
@@ -77,10 +82,8 @@ class ClosedFormSolver(Solver):
     def _clamped_command(self, state: State) -> np.ndarray:
         check_state(state)
         lower, upper = self.stack.bounds(state)
-        if not (lower <= upper).all():  # (False for a NaN bound)
-            raise ValueError(f"the hard bounds are NaN or crossed: {lower} > {upper}")
-        raw = self.command(state)
-        if not math.isfinite(raw.sum()):
+        raw = self.corrected(self.command(state), state)
+        if raw.shape != (state.model.nq,) or not math.isfinite(raw.sum()):
             raise FloatingPointError("non-finite command")
         if self.keep_direction:
             raw = scale_into(raw, state.model.v_max)
@@ -92,26 +95,128 @@ def elapsed_us(start: float) -> float:
     return (time.perf_counter() - start) * 1e6
 
 
-def pose_tasks(stack: Stack, name: str | None = None) -> list[Task]:
-    """The stack's pose-tracking tasks: the one called ``name``, or every task that names a ``frame``.
+class PoseFollower(ClosedFormSolver):
+    """A closed-form solver that follows pose tasks only (``jtranspose``, ``analytic6``).
 
-    A pose-tracking task names its ``frame`` and its rows carry the 6-D pose ``error`` ``[p; ρ]`` (base frame,
-    m and rad), the ``jacobian`` and the ``feedforward`` twist.
+    It honours a stack or refuses it when built (``ValueError`` naming the task), never skipping a task
+    silently. Each task of the stack must be:
 
-    Raises:
-        KeyError: when no task has that name; ValueError: when the stack has no pose-tracking task.
+    - a :class:`~taskctl.task.PoseTask` with all six rows, followed by :meth:`command` (with ``task``,
+      only the one of that name; any other pose task is refused);
+    - a :class:`~taskctl.task.Constraint` at or above the level of the pose tasks: its rows are kept by a
+      least-norm correction of the command (:func:`keep_rows`), which moves no locked joint;
+    - an :class:`~taskctl.task.Objective` below them: left out (no null space to pursue it in), and named
+      in :attr:`unpursued`.
+
+    Attributes:
+        tasks: the followed pose tasks; constraints: the kept constraint tasks; unpursued: the names of the
+            objectives left out.
     """
-    if name is not None:
-        return [stack.task(name)]
-    found = [task for task in stack.tasks() if isinstance(getattr(task, "frame", None), str)]
-    if not found:
-        raise ValueError(f"no pose-tracking task (a task with a 'frame') in {stack!r}")
-    return found
+
+    #: Joints the command never moves (also not the constraint correction).
+    locked_joints: tuple[str, ...] = ()
+
+    def __init__(self, stack: Stack, task: str | None = None) -> None:
+        super().__init__(stack)
+        if task is not None:
+            stack.task(task)  # (KeyError naming the known tasks)
+        self.tasks: list[PoseTask] = []
+        self.constraints: list[Constraint] = []
+        self.unpursued: tuple[str, ...] = ()
+        followed = [
+            (k, entry)
+            for k, level in enumerate(stack.levels)
+            for entry, _ in level.tasks
+            if isinstance(entry, PoseTask) and task in (None, entry.name)
+        ]
+        if not followed:
+            for entry in stack.tasks():
+                if not isinstance(entry, Constraint | Objective):
+                    raise ValueError(f"{self.name} cannot honour {entry.name}: {_why(entry, task)}")
+            raise ValueError(f"{self.name}: no pose task (a PoseTask) to follow in {stack!r}")
+        pose_level = followed[0][0]
+        for k, level in enumerate(stack.levels):
+            for entry, _ in level.tasks:
+                if any(entry is pose for _, pose in followed):
+                    if not entry.full_pose:
+                        raise ValueError(f"{self.name} cannot honour {entry.name}: it follows 6-D pose tasks")
+                    if k != pose_level:
+                        raise ValueError(f"{self.name} cannot honour {entry.name}: pose tasks at two levels")
+                    self.tasks.append(entry)
+                elif isinstance(entry, Constraint) and k <= pose_level:
+                    self.constraints.append(entry)
+                elif isinstance(entry, Objective) and k > pose_level:
+                    self.unpursued += (entry.name,)
+                else:
+                    raise ValueError(f"{self.name} cannot honour {entry.name}: {_why(entry, task)}")
+
+    def corrected(self, qdot: np.ndarray, state: State) -> np.ndarray:
+        """``qdot`` with every constraint row kept (:func:`keep_rows`)."""
+        if not self.constraints:
+            return qdot
+        n = state.model.nq
+        rows = [_checked(task, state, n) for task in self.constraints]
+        A = np.vstack([r.A for r in rows])
+        if self.locked_joints:
+            A = A.copy()
+            A[:, [state.model.joint_names.index(name) for name in self.locked_joints]] = 0.0
+        lower = np.concatenate([r.lower for r in rows])
+        upper = np.concatenate([r.upper for r in rows])
+        return keep_rows(qdot, A, lower, upper)
+
+
+def _why(task: Task, selected: str | None) -> str:
+    """Why a pose-only solver refuses ``task`` (see :class:`PoseFollower`)."""
+    if isinstance(task, PoseTask):
+        return f"a pose task other than the selected {selected!r}"
+    if isinstance(task, Constraint):
+        return "a constraint below the pose tasks' level"
+    if isinstance(task, Objective):
+        return "an objective above the pose tasks' level"
+    return (
+        "it is not a PoseTask it follows, a Constraint it keeps or an Objective below them "
+        "(declare the task's kind, or use hqp or icat, which honour any task)"
+    )
+
+
+def _checked(task: Task, state: State, n: int) -> Rows:
+    """The task's rows at ``state``, checked (:func:`~taskctl.task.check_rows`)."""
+    rows = task_rows(task, state)
+    check_rows(task.name, rows, n)
+    return rows
+
+
+#: How far [units of the row] a kept row may stay outside its bounds.
+KEEP_TOLERANCE = 1e-9
+
+
+def keep_rows(qdot: np.ndarray, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """``qdot`` moved the least (Euclidean norm) so that ``lower ≤ A·qdot ≤ upper`` holds row by row [rad/s].
+
+    Active set: the rows outside their bounds are held at the crossed bound by the least-norm correction of
+    the current command, then the remaining rows are checked again; at most one pass per row. A zero column
+    of ``A`` (a locked joint) is never moved. Conflicting rows are met in the least-squares sense.
+    """
+    held = np.zeros(A.shape[0], dtype=bool)
+    target = np.zeros(A.shape[0])
+    for _ in range(A.shape[0]):
+        value = A @ qdot
+        below = (value < lower - KEEP_TOLERANCE) & ~held
+        above = (value > upper + KEEP_TOLERANCE) & ~held
+        if not (below.any() or above.any()):
+            break
+        target[below], target[above] = lower[below], upper[above]
+        held |= below | above
+        Ah = A[held]
+        gram = Ah @ Ah.T
+        gram[np.diag_indices_from(gram)] += 1e-12 * (1.0 + np.trace(gram))
+        qdot = qdot + Ah.T @ np.linalg.solve(gram, target[held] - Ah @ qdot)
+    return qdot
 
 
 def pose_rows(task: Task, state: State) -> Rows:
     """The rows of a pose-tracking task, checked to carry a finite 6-D error, Jacobian and feed-forward."""
-    rows = task.rows(state)
+    rows = task_rows(task, state)
     n = state.model.nq
     for label, value, shape in (
         ("error", rows.error, (6,)),

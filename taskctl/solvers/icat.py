@@ -18,7 +18,10 @@ where the scaled command stays within 0.15 m and 0.20 m, like the HQP. The top-l
 the joints out of their limit band, so the clamp rarely binds.
 
 Inequality tasks enter through their ``reference`` (the rate back toward their valid region) and their
-activation (0 in the valid region), as in the paper; no QP is solved.
+activation (0 in the valid region), as in the paper, where the task gives them. Whether or not it does, an
+inequality row that the command would cross is then enforced: activated fully at the crossed bound, and the
+levels from its own one resolved again (:meth:`ICAT.command`), so every row of the stack is honoured
+(before the final scaling and clamp into the hard bounds); no QP is solved.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ from taskctl.solution import LazyLevelReport, LevelReport
 from taskctl.solvers.base import ClosedFormSolver, elapsed_us
 from taskctl.solvers.regpinv import DEFAULT, Regularization, as_floats, pinv_identity, pinv_pair
 from taskctl.stack import Stack
-from taskctl.task import Rows, State, Task
+from taskctl.task import Rows, State, Task, check_rows, task_rows
 
 LevelTasks = Sequence[tuple[Task, float]]
 
@@ -109,10 +112,15 @@ def _next_level(
     return rho + QX_pinv @ (W @ (scale * xdot - J @ rho)), Q - QX_pinv @ X
 
 
+#: How far [units of the row, e.g. m/s] a row's value may be outside its bounds before iCAT enforces it.
+ENFORCE_TOLERANCE = 1e-9
+
+
 @dataclass
-class LevelRows:
-    """A level's task rows stacked: ``lower ≤ A·qdot ≤ upper`` with per-row weights, activations (clipped to
-    [0, 1]) and closed-form references."""
+class IcatLevel:
+    """A level's task rows stacked for iCAT: ``lower ≤ A·qdot ≤ upper`` with per-row weights, activations
+    (clipped to [0, 1]) and references (see :class:`~taskctl.task.Rows` for those a task leaves to the
+    solver), and which inequality rows :meth:`enforce` has activated at their bound."""
 
     A: np.ndarray
     lower: np.ndarray
@@ -120,25 +128,29 @@ class LevelRows:
     activation: np.ndarray
     reference: np.ndarray
     weight: np.ndarray
+    enforced: np.ndarray | None = None
 
     @classmethod
-    def of(cls, level: LevelTasks, state: State) -> LevelRows:
+    def of(cls, level: LevelTasks, state: State) -> IcatLevel:
         """Evaluate and stack the rows of a level's tasks.
 
         Raises:
-            ValueError: when a task's rows are not finite or their shapes disagree with the model.
+            TaskError: naming the task, when it raises or its rows are invalid (see
+                :func:`~taskctl.task.check_rows`).
         """
         n = state.model.nq
         rows = [(_checked_rows(task, state, n), weight) for task, weight in level]
         if len(rows) == 1:
             ((r, weight),) = rows
-            return cls(r.A, r.lower, r.upper, _unit(r.activation), r.reference, _weights(r.m, weight))
+            activation, reference = _activation_reference(r)
+            return cls(r.A, r.lower, r.upper, _unit(activation), reference, _weights(r.m, weight))
+        pairs = [_activation_reference(r) for r, _ in rows]
         return cls(
             np.vstack([r.A for r, _ in rows]),
             np.concatenate([r.lower for r, _ in rows]),
             np.concatenate([r.upper for r, _ in rows]),
-            _unit(np.concatenate([r.activation for r, _ in rows])),
-            np.concatenate([r.reference for r, _ in rows]),
+            _unit(np.concatenate([activation for activation, _ in pairs])),
+            np.concatenate([reference for _, reference in pairs]),
             np.concatenate([_weights(r.m, weight) for r, weight in rows]),
         )
 
@@ -149,6 +161,27 @@ class LevelRows:
         if not self.activation.any():
             return rho, Q
         return icat_level(rho, Q, self.A, self.activation, self.reference, regularization, self.weight)
+
+    def enforce(self, qdot: np.ndarray) -> bool:
+        """Activate fully, with the crossed bound as reference, every inequality row that ``qdot`` takes
+        more than :data:`ENFORCE_TOLERANCE` outside its bounds and that is not enforced yet. True when a row
+        was (the level must be resolved again)."""
+        value = self.A @ qdot
+        below = value < self.lower - ENFORCE_TOLERANCE
+        above = value > self.upper + ENFORCE_TOLERANCE
+        crossed = (below | above) & (self.lower < self.upper)
+        if self.enforced is not None:
+            crossed &= ~self.enforced
+        if not crossed.any():
+            return False
+        if self.enforced is None:  # (the arrays may be a task's own, read-only)
+            self.enforced = np.zeros(len(value), dtype=bool)
+            self.activation, self.reference = self.activation.copy(), self.reference.copy()
+        self.activation[crossed] = 1.0
+        self.reference[below & crossed] = self.lower[below & crossed]
+        self.reference[above & crossed] = self.upper[above & crossed]
+        self.enforced |= crossed
+        return True
 
     def evaluate(self, qdot: np.ndarray) -> tuple[float, float, int]:
         """How far ``qdot`` is from ``[lower, upper]``: ``(residual, slack, active)``, the weighted squared
@@ -162,19 +195,23 @@ class LevelRows:
 
 
 def _checked_rows(task: Task, state: State, n: int) -> Rows:
-    """The task's rows at ``state``, checked to be finite and shaped for ``n`` joints (``ValueError``)."""
-    r = task.rows(state)
-    if r.A.shape != (r.m, n) or r.activation.shape != (r.m,) or r.reference.shape != (r.m,):
-        raise ValueError(f"{task.name}: rows of inconsistent shapes (A {r.A.shape}, {n} joints)")
-    if not _finite(r.A, r.reference, r.activation):
-        raise ValueError(f"{task.name}: non-finite rows")
-    return r
+    """The task's rows at ``state``, checked (:func:`~taskctl.task.check_rows`)."""
+    rows = task_rows(task, state)
+    check_rows(task.name, rows, n)
+    return rows
 
 
-@njit(cache=True)
-def _finite(A: np.ndarray, reference: np.ndarray, activation: np.ndarray) -> bool:
-    """Every entry of the three arrays finite (compiled: checked at every tick)."""
-    return np.isfinite(A).all() and np.isfinite(reference).all() and np.isfinite(activation).all()
+def _activation_reference(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
+    """The rows' activation and reference, derived where the task left them to the solver: equality rows
+    active toward their value, inequality rows inactive (until :meth:`IcatLevel.enforce`)."""
+    activation, reference = rows.activation, rows.reference
+    if activation is None or reference is None:
+        equality = rows.lower == rows.upper
+        if activation is None:
+            activation = equality.astype(float)
+        if reference is None:
+            reference = np.where(equality, rows.lower, 0.0)
+    return activation, reference
 
 
 def _unit(activation: np.ndarray) -> np.ndarray:
@@ -193,7 +230,7 @@ def _weights(m: int, weight: float) -> np.ndarray:
 class _Reports:
     """The level reports' numbers of one iCAT solve, each level evaluated at its first access."""
 
-    def __init__(self, levels: Sequence[LevelRows], qdot: np.ndarray) -> None:
+    def __init__(self, levels: Sequence[IcatLevel], qdot: np.ndarray) -> None:
         self._levels, self._qdot = levels, qdot
         self._values: dict[int, tuple[float, float, int]] = {}
 
@@ -232,17 +269,32 @@ class ICAT(ClosedFormSolver):
         if any(not level for level in self.levels):
             raise ValueError("iCAT needs a task in every level")
         self.regularization, self.name = regularization, name
-        self._last: list[tuple[LevelRows, float]] = []
+        self._last: list[tuple[IcatLevel, float]] = []
 
     def command(self, state: State) -> np.ndarray:
-        """ρ of the last level [rad/s]."""
-        rho, Q = np.zeros(state.model.nq), None
-        self._last = []
-        for level in self.levels:
-            start = time.perf_counter()
-            rows = LevelRows.of(level, state)
-            rho, Q = rows.resolve(rho, Q, self.regularization)
-            self._last.append((rows, elapsed_us(start)))
+        """ρ of the last level [rad/s], with every inequality row that it would cross enforced.
+
+        The levels are resolved in order; then the first level with an inequality row that the command takes
+        outside its bounds gets that row fully activated at the crossed bound (:meth:`IcatLevel.enforce`), and
+        the recursion is resolved again from that level (the levels above keep their ρ and Q). Each pass
+        enforces at least one more row, so it ends after at most as many passes as there are inequality rows.
+        """
+        levels = [IcatLevel.of(level, state) for level in self.levels]
+        times = [0.0] * len(levels)
+        steps: list[tuple[np.ndarray, np.ndarray | None]] = [(np.zeros(state.model.nq), None)]
+        first = 0
+        while True:
+            del steps[first + 1 :]
+            rho, Q = steps[first]
+            for k in range(first, len(levels)):
+                start = time.perf_counter()
+                rho, Q = levels[k].resolve(rho, Q, self.regularization)
+                times[k] += elapsed_us(start)
+                steps.append((rho, Q))
+            first = next((k for k, level in enumerate(levels) if level.enforce(rho)), -1)
+            if first < 0:
+                break
+        self._last = list(zip(levels, times, strict=True))
         return rho
 
     def reset(self) -> None:

@@ -39,7 +39,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from taskctl.solvers.base import ClosedFormSolver, pose_rows, pose_tasks
+from taskctl.solvers.base import PoseFollower, pose_rows
 from taskctl.stack import Stack
 from taskctl.task import Rows, State
 
@@ -86,12 +86,13 @@ def buss_step(
     return (float(direction @ direction) / curvature) * direction
 
 
-class JacobianTranspose(ClosedFormSolver):
+class JacobianTranspose(PoseFollower):
     """Jacobian-transpose solver (module docstring).
 
     Args:
-        stack: hard limits and the pose-tracking task(s) to follow.
-        task: name of the pose-tracking task (default: every task of the stack that names a frame).
+        stack: hard limits and the pose-tracking task(s) to follow; its other tasks must be constraints
+            (kept) or objectives (left out), see :class:`~taskctl.solvers.base.PoseFollower`.
+        task: name of the pose task to follow (default: every :class:`~taskctl.task.PoseTask`).
         gain: the proportional law, ``"buss"`` (optimal step along ``Jᵀ·W·e``) or ``"norm"`` (2020).
         weights: wp, six weights ``[x y z rx ry rz]``, not all zero (default: ``DEFAULT_WEIGHTS[gain]``).
         velocity_weights: wd, the six weights of the velocity-error gain (0: no velocity term).
@@ -113,10 +114,9 @@ class JacobianTranspose(ClosedFormSolver):
         dead_band: float = 1e-4,
         step: float = 0.8,
     ) -> None:
-        super().__init__(stack)
+        super().__init__(stack, task)
         if gain not in DEFAULT_WEIGHTS:
             raise ValueError(f"gain must be one of {', '.join(DEFAULT_WEIGHTS)}, got {gain!r}")
-        self.tasks = pose_tasks(stack, task)
         self.gain = gain
         self.weights = _weights(DEFAULT_WEIGHTS[gain] if weights is None else weights, "weights")
         if not np.any(self.weights > 0):
