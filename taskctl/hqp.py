@@ -35,7 +35,7 @@ from taskctl.backends import Backend, make_backend
 from taskctl.hqp_rows import RowLayout
 from taskctl.solution import Solution, Solver, Status
 from taskctl.stack import Level, Stack
-from taskctl.task import Rows, State, Task
+from taskctl.task import Rows, State, Task, TaskError, check_rows, failure_reason, task_rows
 
 _MIN_DAMPING = 1e-12
 _BOX_SLACK = 1e-5
@@ -91,17 +91,16 @@ class HQP(Solver):
                 backend.reset()
 
     def solve(self, state: State) -> Solution:
-        """Joint velocities [rad/s] within the hard limits; a failed Solution (zero qdot) with the reason on
-        wrongly shaped or non-finite rows and on a backend failure."""
+        """Joint velocities [rad/s] within the hard limits; a failed Solution (zero qdot) with the reason when
+        a task or limit raises (naming it), on invalid rows (wrong shapes, non-finite entries, NaN or crossed
+        bounds: see :func:`~taskctl.task.check_rows`), crossed hard limits and a backend failure."""
         start = time.perf_counter()
         n = state.model.nq
         try:
             box_lo, box_hi = self.stack.bounds(state)
-            if box_lo.shape != (n,) or box_hi.shape != (n,):
-                raise ValueError(f"the hard limits gave bounds of shapes {box_lo.shape}, {box_hi.shape}")
             layout = self._gather(state, n)
-        except ValueError as exc:
-            return Solution.failed(n, self.name, str(exc), _elapsed_us(start))
+        except Exception as exc:  # (a task's or limit's code is the user's: whatever it raises)
+            return Solution.failed(n, self.name, failure_reason(exc), _elapsed_us(start))
         work = self._work
         qdot, times = np.empty(n), work.times
         count, first = len(layout.levels), 0
@@ -160,8 +159,11 @@ class HQP(Solver):
         layout.fill(levels, rows)  # (a layout always takes the rows it was derived from)
         self._work = _Workspace(layout, levels)
         if not layout.valid():
-            names = [task.name for task, _ in levels[layout.invalid_level()].tasks]
-            raise ValueError(f"non-finite rows in level {names}")
+            k = layout.invalid_level()
+            for (task, _), given in zip(levels[k].tasks, rows[k], strict=True):
+                check_rows(task.name, given, n)  # (raises naming the task and what is wrong)
+            names = [task.name for task, _ in levels[k].tasks]
+            raise TaskError(f"invalid rows in level {k} {names}")
         return layout
 
 
@@ -176,7 +178,7 @@ def _all_rows(levels: list[Level], state: State, called: list[Rows | None]) -> l
 
 
 def _called_or_rows(called: Rows | None, task: Task, state: State) -> Rows:
-    return task.rows(state) if called is None else called
+    return task_rows(task, state) if called is None else called
 
 
 class _Workspace:

@@ -6,8 +6,10 @@ views on its own rows (:class:`LevelRows`). Later ticks copy the rows into place
 task returns again, such as a shared identity, is not copied again) and validate every buffer with one check;
 the layout is derived anew when the stack's tasks or their rows' shapes or kinds change.
 
-A task's rows are of one of three kinds: all equality rows (the task returned ``lower is upper``), all
-inequality rows (``lower < upper`` row by row), or mixed (its rows with ``lower == upper`` are equality rows).
+A task's rows are of one of three kinds, by value: all equality rows (``lower == upper``; the same array
+twice is recognised without comparing), all inequality rows (``lower < upper`` row by row), or mixed (its
+rows with ``lower == upper`` are equality rows). A fast path receives views that share no memory
+(:func:`~taskctl.task.fast_path_rows`).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from numba import njit
 
 from taskctl.solution import LazyLevelReport, LevelReport
 from taskctl.stack import Level
-from taskctl.task import Rows, State
+from taskctl.task import Rows, State, TaskError, fast_path_rows
 
 
 @lru_cache(maxsize=8)
@@ -103,14 +105,14 @@ class _Slot:
 
 
 class _EqualitySlot(_Slot):
-    """A task returning ``lower is upper``: equality rows only."""
+    """A task whose rows are all equality rows (``lower == upper``)."""
 
     def __init__(self, task: object, weight: float, rows: Rows, E: np.ndarray, b: np.ndarray) -> None:
         super().__init__(task, weight, rows, rows.m)
         self.E, self._b = _Block(E), b
 
     def put(self, task: object, weight: float, rows: Rows) -> bool:
-        if rows.lower is not rows.upper or not self.accepts(task, weight, rows):
+        if not (_all_equal(rows) and self.accepts(task, weight, rows)):
             return False
         self.E.put(rows.A)
         self._b[:] = rows.lower
@@ -118,8 +120,7 @@ class _EqualitySlot(_Slot):
         return True
 
     def _rows_view(self) -> Rows:
-        b = self._b
-        return Rows(self.E.for_writing(), b, b, b, b)
+        return fast_path_rows(self.E.for_writing(), self._b)
 
 
 class _InequalitySlot(_Slot):
@@ -140,8 +141,7 @@ class _InequalitySlot(_Slot):
         return True
 
     def _rows_view(self) -> Rows:
-        lower = self._lower
-        return Rows(self.C.for_writing(), lower, self._upper, lower, lower)
+        return fast_path_rows(self.C.for_writing(), self._lower, self._upper)
 
 
 class _MixedSlot(_Slot):
@@ -240,7 +240,7 @@ class RowLayout:
         self.c_weight[c : c + m_in] = weight
         eq_views = (self.E[e : e + m_eq], self.b[e : e + m_eq])
         in_views = (self.C[c : c + m_in], self.lower[c : c + m_in], self.upper[c : c + m_in])
-        if rows.lower is rows.upper:
+        if m_eq == rows.m:
             return _EqualitySlot(task, weight, rows, *eq_views)
         if m_eq == 0:
             return _InequalitySlot(task, weight, rows, in_views)
@@ -266,10 +266,13 @@ class RowLayout:
         if len(levels) != len(laid_out) or any(a is not b for a, b in zip(levels, laid_out, strict=True)):
             return False
         for slot in self._flat:
-            if slot.write(state):
-                called.append(None)
-                continue
-            rows = slot.task.rows(state)
+            try:
+                if slot.write(state):
+                    called.append(None)
+                    continue
+                rows = slot.task.rows(state)
+            except Exception as exc:
+                raise TaskError(f"{slot.task.name}: {type(exc).__name__}: {exc}") from exc
             called.append(rows)
             if not slot.put(slot.task, slot.weight, rows):
                 return False
@@ -360,6 +363,11 @@ def _finite_and_ordered(numbers: np.ndarray, lower: np.ndarray, upper: np.ndarra
         if not lower[i] < upper[i]:
             return False
     return True
+
+
+def _all_equal(rows: Rows) -> bool:
+    """True when every row is an equality row (the same array twice: without comparing)."""
+    return rows.lower is rows.upper or bool(np.array_equal(rows.lower, rows.upper))
 
 
 def _equality_count(rows: Rows) -> int:

@@ -117,22 +117,30 @@ class Rows:
         return cls(A, lower, upper, activation, reference, jacobian=jacobian)
 
 
+def fast_path_rows(A: np.ndarray, lower: np.ndarray, upper: np.ndarray | None = None) -> Rows:
+    """The rows a :meth:`Task.write_rows` fast path receives: views on a solver's buffers, ``upper`` None
+    for equality rows (then a read-only view of ``lower``, so that no write goes to two places);
+    ``activation`` and ``reference`` None (a fast path writes A, lower and upper only)."""
+    if upper is None:
+        upper = lower.view()
+        upper.flags.writeable = False
+    return Rows(A, lower, upper)
+
+
 class TaskError(ValueError):
     """A task (or hard limit) raised, or returned rows no solver can use; the message names the task."""
 
 
-def check_rows(name: str, rows: Rows, n: int) -> None:
+def check_rows(name: str, rows: Rows, n: int, *, closed_form: bool = False) -> None:
     """Raise :class:`TaskError` naming task ``name`` when its rows cannot be solved for ``n`` joints: wrong
-    shapes, a non-finite matrix entry, a NaN or crossed bound (``lower > upper``), an equality value that is
-    not finite, or an activation/reference of the wrong shape or not finite."""
+    shapes, a non-finite matrix entry, a NaN or crossed bound (``lower > upper``), a bound that no value
+    meets (``lower = +inf`` or ``upper = -inf``); with ``closed_form`` (for solvers that read them) also an
+    activation or reference of the wrong shape or not finite."""
     A, lower, upper = (np.asarray(v) for v in (rows.A, rows.lower, rows.upper))
     m = A.shape[0] if A.ndim == 2 else -1
     if A.shape != (m, n) or lower.shape != (m,) or upper.shape != (m,):
         shapes = f"A{A.shape}, lower{lower.shape}, upper{upper.shape}"
         raise TaskError(f"{name}: rows of shapes {shapes} for {n} joints")
-    for label, value in (("activation", rows.activation), ("reference", rows.reference)):
-        if value is not None and (np.shape(value) != (m,) or not np.isfinite(value).all()):
-            raise TaskError(f"{name}: {label} must be {m} finite values")
     if not np.isfinite(A).all():
         raise TaskError(f"{name}: non-finite entries in A")
     if np.isnan(lower).any() or np.isnan(upper).any():
@@ -142,6 +150,15 @@ def check_rows(name: str, rows: Rows, n: int) -> None:
         raise TaskError(f"{name}: crossed bounds (lower > upper) at rows {np.flatnonzero(crossed)}")
     if (lower == np.inf).any() or (upper == -np.inf).any():
         raise TaskError(f"{name}: a row with lower = +inf or upper = -inf cannot be met")
+    for label, value in (("activation", rows.activation), ("reference", rows.reference)) * closed_form:
+        if value is not None and (np.shape(value) != (m,) or not np.isfinite(value).all()):
+            raise TaskError(f"{name}: {label} must be {m} finite values")
+
+
+def failure_reason(exc: Exception) -> str:
+    """The reason a solve failed, for ``Solution.message``: a :class:`TaskError`'s own message (it names the
+    task), else the exception's type and message."""
+    return str(exc) if isinstance(exc, TaskError) else f"{type(exc).__name__}: {exc}"
 
 
 def task_rows(task: Task, state: State) -> Rows:
@@ -168,9 +185,10 @@ class Task(ABC):
 
     def write_rows(self, state: State, out: Rows) -> bool:
         """Optional fast path for solvers that keep row buffers (the HQP): ``out`` holds this task's rows of
-        an earlier tick (``A``, ``lower``, ``upper`` as views on the solver's buffers, ``upper is lower`` for
-        equality rows); overwrite the entries that changed so that it holds this tick's rows, and return True.
-        ``out.A`` is read-only when it holds the identity: a task must then keep it.
+        an earlier tick (see :func:`fast_path_rows`: ``A``, ``lower``, ``upper`` as views on the solver's
+        buffers that share no memory; for equality rows ``upper`` is a read-only view of ``lower``: write the
+        values into ``lower``); overwrite the entries that changed so that it holds this tick's rows, and
+        return True. ``out.A`` is read-only when it holds the identity: a task must then keep it.
 
         Return False, writing nothing, when the rows' shapes change, or when the task has no fast path (the
         default): the solver then calls :meth:`rows`. It also does when the written rows do not fit its

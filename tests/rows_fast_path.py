@@ -5,18 +5,18 @@ from __future__ import annotations
 import numpy as np
 
 from taskctl import Rows, State, Task
+from taskctl.task import fast_path_rows
 
 
 def buffers_of(rows: Rows) -> Rows:
-    """Copies of ``rows``' A, lower and upper as a solver's buffers hold them (an identity A read-only,
-    ``upper is lower`` for equality rows)."""
+    """Copies of ``rows``' A, lower and upper as a solver's buffers hold them (an identity A read-only;
+    see :func:`~taskctl.task.fast_path_rows`)."""
     A = rows.A.copy()
     n = A.shape[1]
     if A.shape == (n, n) and (np.eye(n) == A).all():
         A.flags.writeable = False
-    lower = rows.lower.copy()
-    upper = lower if rows.upper is rows.lower else rows.upper.copy()
-    return Rows(A, lower, upper, lower, lower)
+    equality = np.array_equal(rows.lower, rows.upper)
+    return fast_path_rows(A, rows.lower.copy(), None if equality else rows.upper.copy())
 
 
 def assert_writes_its_rows(task: Task, earlier: Rows, now: State) -> None:

@@ -238,9 +238,9 @@ def test_slack_keeps_an_infeasible_top_level_feasible_and_reports_it() -> None:
     ("A", "lower", "upper", "match"),
     [
         (np.array([[np.nan, 0.0, 0.0]]), [0.0], [0.0], "non-finite"),
-        (np.eye(3)[:1], [np.nan], [1.0], "non-finite"),
-        (np.eye(3)[:1], [np.inf], [np.inf], "non-finite"),
-        (np.eye(3)[:1], [1.0], [0.0], "non-finite"),
+        (np.eye(3)[:1], [np.nan], [1.0], "bad: NaN bounds at rows [0]"),
+        (np.eye(3)[:1], [np.inf], [np.inf], "bad: a row with lower = +inf or upper = -inf cannot be met"),
+        (np.eye(3)[:1], [1.0], [0.0], "bad: crossed bounds (lower > upper) at rows [0]"),
         (np.eye(2), [0.0, 0.0], [0.0, 0.0], "shapes"),
     ],
 )

@@ -33,7 +33,9 @@ class FastGiven(Given):
             return False
         if out.A.flags.writeable:
             out.A[:] = rows.A
-        out.lower[:], out.upper[:] = rows.lower, rows.upper
+        out.lower[:] = rows.lower
+        if out.upper.flags.writeable:  # (for equality rows a read-only view of lower)
+            out.upper[:] = rows.upper
         return True
 
 

@@ -64,7 +64,7 @@ class Analytic6Dof(PoseFollower):
         if J6.shape != (6, 6):
             raise ValueError(f"analytic6 needs 6×6 once {self.locked_joint} is locked, got {J6.shape}")
         qdot = np.zeros(len(names))
-        qdot[free] = damped_pinv(J6, self.beta) @ rows.reference
+        qdot[free] = damped_pinv(J6, self.beta) @ rows.lower  # (the desired twist)
         return qdot
 
 

@@ -10,7 +10,18 @@ import numpy as np
 
 from taskctl.solution import LevelReport, Solution, Solver, Status
 from taskctl.stack import Stack
-from taskctl.task import Constraint, Objective, PoseTask, Rows, State, Task, check_rows, task_rows
+from taskctl.task import (
+    Constraint,
+    Objective,
+    PoseTask,
+    Rows,
+    State,
+    Task,
+    TaskError,
+    check_rows,
+    failure_reason,
+    task_rows,
+)
 
 #: What a solve turns into a failed Solution instead of raising into the control loop: any error (a task's or
 #: limit's code is the user's; its exception is reported with the task's name).
@@ -75,8 +86,7 @@ class ClosedFormSolver(Solver):
         try:
             qdot = self._clamped_command(state)
         except SOLVE_ERRORS as exc:
-            message = f"{type(exc).__name__}: {exc}"
-            return Solution.failed(state.model.nq, self.name, message, elapsed_us(start))
+            return Solution.failed(state.model.nq, self.name, failure_reason(exc), elapsed_us(start))
         return Solution(qdot, Status.OK, self.name, self.reports(qdot), elapsed_us(start))
 
     def _clamped_command(self, state: State) -> np.ndarray:
@@ -215,9 +225,12 @@ def keep_rows(qdot: np.ndarray, A: np.ndarray, lower: np.ndarray, upper: np.ndar
 
 
 def pose_rows(task: Task, state: State) -> Rows:
-    """The rows of a pose-tracking task, checked to carry a finite 6-D error, Jacobian and feed-forward."""
-    rows = task_rows(task, state)
+    """The rows of a pose-tracking task, checked (:func:`~taskctl.task.check_rows`) to be six equality rows
+    carrying a finite 6-D error, Jacobian and feed-forward."""
     n = state.model.nq
+    rows = _checked(task, state, n)
+    if not rows.is_equality:
+        raise TaskError(f"{task.name}: a pose task's rows must be equality rows (lower == upper)")
     for label, value, shape in (
         ("error", rows.error, (6,)),
         ("jacobian", rows.jacobian, (6, n)),

@@ -197,7 +197,7 @@ class IcatLevel:
 def _checked_rows(task: Task, state: State, n: int) -> Rows:
     """The task's rows at ``state``, checked (:func:`~taskctl.task.check_rows`)."""
     rows = task_rows(task, state)
-    check_rows(task.name, rows, n)
+    check_rows(task.name, rows, n, closed_form=True)
     return rows
 
 

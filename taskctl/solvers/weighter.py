@@ -16,7 +16,7 @@ import numpy as np
 from taskctl.solution import Solution, Solver, Status
 from taskctl.solvers.base import SOLVE_ERRORS, check_state, clamp, elapsed_us
 from taskctl.stack import Stack
-from taskctl.task import State
+from taskctl.task import State, failure_reason
 
 HOLD = "hold-previous"
 
@@ -52,7 +52,7 @@ class Weighter(Solver):
             check_state(state)
             lower, upper = self.stack.bounds(state)
         except SOLVE_ERRORS as exc:
-            return Solution.failed(state.model.nq, self.name, str(exc), elapsed_us(start))
+            return Solution.failed(state.model.nq, self.name, failure_reason(exc), elapsed_us(start))
         failures = []
         for solver in self.solvers:
             solution = _solve_safely(solver, state)
