@@ -4,6 +4,7 @@ from tasks.optimization import MinJointVelocity, Posture
 from tasks.safety import JointLimitTask, JointPositionLimits, JointVelocityLimits, approach_bounds
 from tasks.standard import standard_stack
 from tasks.tracking import FramePose, FramePoseSecondOrder, FrameTarget
+from tasks.variants import icat_variant
 
 __all__ = [
     "FramePose",
@@ -15,5 +16,6 @@ __all__ = [
     "MinJointVelocity",
     "Posture",
     "approach_bounds",
+    "icat_variant",
     "standard_stack",
 ]

@@ -7,10 +7,9 @@ import pinocchio as pin
 import pytest
 from solver_cases import TASK, arm_stack, make_state
 
-from taskctl.solvers import icat_variant
-from taskctl.solvers.variants import SameTarget, variant_levels
 from taskctl.stack import Stack
-from tasks import FramePose, FramePoseSecondOrder, MinJointVelocity, Posture
+from tasks import FramePose, FramePoseSecondOrder, MinJointVelocity, Posture, icat_variant
+from tasks.variants import SameTarget, variant_levels
 
 
 def _moving_target(stack, model) -> None:

@@ -247,7 +247,7 @@ class ICAT(ClosedFormSolver):
     Args:
         stack: hard limits and the levels to solve.
         levels: ``(task, weight)`` levels to resolve instead of the stack's own (the 2020 variants swap the
-            tracking law or keep one optimization task, see :mod:`taskctl.solvers.variants`); the hard limits
+            tracking law or keep one optimization task, see :mod:`tasks.variants`); the hard limits
             are always the stack's.
         regularization: η, β and amplitude of the regularized pseudo-inverses (default
             :data:`~taskctl.solvers.regpinv.DEFAULT`; the 2020 ones are

@@ -13,7 +13,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Print the registry; returns 0."""
+    """Print the registry (with the solvers that the ``tasks`` package registers); returns 0."""
+    import tasks  # noqa: F401 - the application layer: registers the iCAT variants
+
     descriptions = describe()
     width = max(map(len, descriptions))
     for name, description in descriptions.items():

@@ -2,6 +2,9 @@
 
 ``make(name, stack, **options)`` builds one (options go to the solver's constructor), ``names()`` lists them
 and ``describe()`` describes each in one line. The HQP entries import ``taskctl.hqp`` only when built.
+
+Solvers defined above the core add themselves with :func:`register`: the four 2020 iCAT variants are stack
+recipes of the ``tasks`` package (:mod:`tasks.variants`), registered when ``tasks`` is imported.
 """
 
 from __future__ import annotations
@@ -15,7 +18,6 @@ from taskctl.solution import Solver
 from taskctl.solvers.analytic import Analytic6Dof
 from taskctl.solvers.icat import ICAT
 from taskctl.solvers.jtranspose import JacobianTranspose
-from taskctl.solvers.variants import icat_variant
 from taskctl.solvers.weighter import Weighter
 from taskctl.stack import Stack
 
@@ -50,19 +52,16 @@ _ENTRIES: dict[str, Entry] = {
     "hqp-proxqp": Entry("strict hierarchical QP, proxqp backend", partial(_hqp, backend="proxqp")),
     "hqp-osqp": Entry("strict hierarchical QP, osqp backend", partial(_hqp, backend="osqp")),
     "icat": Entry("iCAT regularized task-priority pseudo-inverse on the stack's levels as they are", ICAT),
-    **{
-        f"icat-{order}-{opt}": Entry(
-            f"iCAT, {'first' if order == 'ik1' else 'second'}-order tracking, "
-            f"{'minimum joint velocity' if opt == 'minvel' else 'preferred posture'} optimization",
-            partial(icat_variant, tracking=order, optimization=opt),
-        )
-        for order in ("ik1", "ik2")
-        for opt in ("minvel", "posture")
-    },
     "analytic6": Entry("damped inverse of the 6x6 Jacobian with the elbow roll e0 locked", Analytic6Dof),
     "jtranspose": Entry("Jacobian transpose, Buss's optimal step (or 2020 norm gains)", JacobianTranspose),
     "weighter": Entry(f"fallback chain, first valid of {', '.join(DEFAULT_CHAIN)}", _weighter),
 }
+
+
+def register(name: str, description: str, build: Callable[..., Solver]) -> None:
+    """Add (or replace) the solver ``name``: ``build(stack, **options)`` makes it; ``description`` is one
+    line."""
+    _ENTRIES[name] = Entry(description, build)
 
 
 def names() -> list[str]:
@@ -83,5 +82,6 @@ def make(name: str, stack: Stack, **options: Any) -> Solver:
     """
     entry = _ENTRIES.get(name)
     if entry is None:
-        raise ValueError(f"unknown solver {name!r}; registered solvers: {', '.join(_ENTRIES)}")
+        hint = " (importing tasks registers the icat-ik* variants)" if name.startswith("icat-") else ""
+        raise ValueError(f"unknown solver {name!r}; registered solvers: {', '.join(_ENTRIES)}{hint}")
     return entry.build(stack, **options)

@@ -12,16 +12,19 @@ using the task classes' own laws (nothing is re-implemented here):
   ``Posture`` tasks are kept (weight 1); the posture law pulls toward the preferred configuration (the 2020
   sign, B9, is fixed in ``tasks.Posture``).
 
-This is the only module of ``taskctl`` outside ``teleop``/``cli`` that imports the ``tasks`` package: the
-variants are defined by those task laws.
+The variants are stack recipes defined by those task laws, so they live here, above the core: importing
+``tasks`` registers them in the core's solver registry (:func:`taskctl.solvers.registry.register`), which
+itself imports nothing of ``tasks``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 from taskctl.solvers.icat import ICAT, LevelTasks
+from taskctl.solvers.registry import register
 from taskctl.stack import Stack
 from taskctl.task import Rows, State, Task
 from tasks.optimization import MinJointVelocity, Posture
@@ -81,3 +84,17 @@ def icat_variant(stack: Stack, tracking: str, optimization: str, **options: Any)
     """The iCAT solver ``icat-<tracking>-<optimization>`` on ``stack`` (options: ``regularization``)."""
     levels = variant_levels(stack, tracking, optimization)
     return ICAT(stack, levels=levels, name=f"icat-{tracking}-{optimization}", **options)
+
+
+def _register() -> None:
+    """Register the four variants ``icat-<ik1|ik2>-<minvel|posture>`` in the solver registry."""
+    for tracking, order in (("ik1", "first"), ("ik2", "second")):
+        for optimization, kind in (("minvel", "minimum joint velocity"), ("posture", "preferred posture")):
+            register(
+                f"icat-{tracking}-{optimization}",
+                f"iCAT, {order}-order tracking, {kind} optimization",
+                partial(icat_variant, tracking=tracking, optimization=optimization),
+            )
+
+
+_register()
