@@ -206,6 +206,55 @@ class Task(ABC):
         """Forget any internal history (called by the controller's reset)."""
 
 
+@dataclass(eq=False)
+class RowWeights(Task):
+    """Per-row weights for another task: ``weights[i]`` multiplies the squared residual of its row ``i``
+    (e.g. mink's position and orientation costs of a pose task: ``RowWeights(pose, [1, 1, 1, .1, .1, .1])``).
+
+    Row ``i`` is scaled by ``√weights[i]`` (A, both bounds and the reference), which weighs its residual by
+    ``weights[i]`` in its level's sum and leaves every row's feasible set, hence the priorities, as they were;
+    the task's weight in its level multiplies on top. Activation, error, Jacobian and feed-forward are the
+    task's own.
+
+    Attributes:
+        task: the weighted task (named like it unless ``name`` is given).
+        weights: one positive, finite weight per row.
+    """
+
+    task: Task
+    weights: np.ndarray
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            self.name = self.task.name
+        weights = np.array(self.weights, dtype=float)
+        if weights.ndim != 1 or not (np.isfinite(weights).all() and (weights > 0).all()):
+            raise ValueError(
+                f"{self.name}: weights must be positive and finite, one per row, got {self.weights!r}"
+            )
+        self.weights, self._scale = weights, np.sqrt(weights)
+
+    def rows(self, state: State) -> Rows:
+        """The task's rows, row ``i`` scaled by ``√weights[i]``."""
+        rows = task_rows(self.task, state)
+        scale = self._scale
+        if rows.lower.shape != scale.shape:
+            raise ValueError(f"{self.name}: {scale.shape[0]} weights for {rows.lower.shape[0]} rows")
+        reference = None if rows.reference is None else rows.reference * scale
+        return Rows(
+            rows.A * scale[:, None], rows.lower * scale, rows.upper * scale, rows.activation, reference,
+            rows.error, rows.jacobian, rows.feedforward,
+        )  # fmt: skip
+
+    def check(self, model: RobotModel) -> None:
+        """The weighted task's check."""
+        self.task.check(model)
+
+    def reset(self) -> None:
+        """Reset the weighted task."""
+        self.task.reset()
+
+
 class PoseTask(Task):
     """The explicit protocol of a frame-pose tracking task (what pose-only solvers such as ``jtranspose`` and
     ``analytic6`` follow).
