@@ -144,10 +144,12 @@ def check_rows(name: str, rows: Rows, n: int, *, closed_form: bool = False) -> N
     if not np.isfinite(A).all():
         raise TaskError(f"{name}: non-finite entries in A")
     if np.isnan(lower).any() or np.isnan(upper).any():
-        raise TaskError(f"{name}: NaN bounds at rows {np.flatnonzero(np.isnan(lower) | np.isnan(upper))}")
+        raise TaskError(
+            f"{name}: NaN bounds at rows {np.flatnonzero(np.isnan(lower) | np.isnan(upper)).tolist()}"
+        )
     crossed = lower > upper
     if crossed.any():
-        raise TaskError(f"{name}: crossed bounds (lower > upper) at rows {np.flatnonzero(crossed)}")
+        raise TaskError(f"{name}: crossed bounds (lower > upper) at rows {np.flatnonzero(crossed).tolist()}")
     if (lower == np.inf).any() or (upper == -np.inf).any():
         raise TaskError(f"{name}: a row with lower = +inf or upper = -inf cannot be met")
     for label, value in (("activation", rows.activation), ("reference", rows.reference)) * closed_form:

@@ -48,8 +48,6 @@ def standard_stack(
             far from it (a uniform 2e-4, as robust, gave 0.39 mm RMS on ``retract``; these 0.31 mm).
     """
     frames = (frame,) if isinstance(frame, str) else tuple(frame)
-    for name in frames:
-        model.frame_id(name)
     q_pref = model.neutral() if q_posture is None else np.asarray(q_posture, dtype=float)
     return Stack(
         limits=[JointPositionLimits(gain=limit_gain), JointVelocityLimits()],
@@ -61,4 +59,5 @@ def standard_stack(
         damping=damping,
         singular_damping=singular_damping,
         singular_threshold=singular_threshold,
+        model=model,
     )

@@ -129,7 +129,7 @@ def test_hqp_failure_on_nan_rows_inside_the_loop_is_safe() -> None:
     stack = Stack([[NanTask()]])
     controller = Controller(stack, HQP(stack), ARM)
     step = controller.step(Q0, 0.0)
-    assert not step.ok and "non-finite" in step.solution.message
+    assert not step.ok and "NanTask: NaN bounds" in step.solution.message
     np.testing.assert_array_equal(step.qdot, np.zeros(7))
     assert controller.failures == 1
 

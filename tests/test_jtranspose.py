@@ -18,7 +18,7 @@ from taskctl.stack import Stack
 from taskctl.task import PoseTask, Rows, State
 from tasks import FramePose, JointVelocityLimits, MinJointVelocity, standard_stack
 
-GAINS = ["buss", "norm"]
+LAWS = ["buss", "norm"]
 #: A small pose error: translation [m] and rotation vector [rad] of the target from the current pose.
 SMALL_DP, SMALL_ROTATION = [0.004, -0.003, 0.002], np.array([0.0, 0.01, -0.005])
 
@@ -115,33 +115,33 @@ def test_matches_the_2020_law() -> None:
     J = model.frame_jacobian("left_gripper")
     eta, rho = error[:3], error[3:]
     expected = 2000 * np.linalg.norm(eta) * J[:3].T @ eta + 200 * np.linalg.norm(rho) * J[3:].T @ rho
-    solution = JacobianTranspose(stack, gain="norm").solve(state)
+    solution = JacobianTranspose(stack, law="norm").solve(state)
     assert solution.status is Status.OK and solution.solver == "jtranspose"
     np.testing.assert_allclose(solution.qdot, expected, atol=1e-12)
     assert error @ (J @ solution.qdot) > 0  # a descent direction: it moves the robot toward the target (B12)
 
 
-@pytest.mark.parametrize(("gain", "factor"), [("norm", 2.0), ("buss", 1.0)])
-def test_gains_scale_with_the_period_and_weights(gain: str, factor: float) -> None:
+@pytest.mark.parametrize(("law", "factor"), [("norm", 2.0), ("buss", 1.0)])
+def test_gains_scale_with_the_period_and_weights(law: str, factor: float) -> None:
     # Doubling every weight doubles the 2020 command; Buss's step depends only on the weights' ratios.
     model, q0, stack = arm_stack()
     _offset_target(stack, model, [0.002, 0.0, 0.0])
-    base = JacobianTranspose(stack, gain=gain, weights=WP_2020)
-    doubled = JacobianTranspose(stack, gain=gain, weights=2 * np.asarray(WP_2020))
+    base = JacobianTranspose(stack, law=law, weights=WP_2020)
+    doubled = JacobianTranspose(stack, law=law, weights=2 * np.asarray(WP_2020))
     qdot = base.solve(make_state(model, q0, dt=0.01)).qdot
     np.testing.assert_allclose(base.solve(make_state(model, q0, dt=0.02)).qdot, qdot / 2, atol=1e-12)
     np.testing.assert_allclose(doubled.solve(make_state(model, q0)).qdot, factor * qdot, atol=1e-12)
 
 
-@pytest.mark.parametrize("gain", GAINS)
-def test_dead_band_and_velocity_term(gain: str) -> None:
+@pytest.mark.parametrize("law", LAWS)
+def test_dead_band_and_velocity_term(law: str) -> None:
     model, q0, stack = arm_stack()
     _offset_target(stack, model, [5e-5, 0.0, 0.0])
     qdot_prev = np.array([0.02, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     state = make_state(model, q0, qdot_prev=qdot_prev)
-    assert np.all(JacobianTranspose(stack, gain=gain).solve(state).qdot == 0.0)
+    assert np.all(JacobianTranspose(stack, law=law).solve(state).qdot == 0.0)
     # ė = v_ref − J·q̇_prev = −J·q̇_prev (target at rest): the velocity term brakes the previous motion
-    with_velocity = JacobianTranspose(stack, gain=gain, velocity_weights=[5.0] * 6).solve(state).qdot
+    with_velocity = JacobianTranspose(stack, law=law, velocity_weights=[5.0] * 6).solve(state).qdot
     J = model.frame_jacobian("left_gripper")
     v_err = -J @ qdot_prev
     expected = 5 * (
@@ -151,13 +151,13 @@ def test_dead_band_and_velocity_term(gain: str) -> None:
     assert with_velocity @ qdot_prev < 0
 
 
-@pytest.mark.parametrize("gain", GAINS)
-def test_large_error_is_clamped_to_the_hard_bounds(gain: str) -> None:
+@pytest.mark.parametrize("law", LAWS)
+def test_large_error_is_clamped_to_the_hard_bounds(law: str) -> None:
     model, q0, stack = arm_stack()
     _offset_target(stack, model, [0.3, -0.3, 0.2])
     state = make_state(model, q0)
     lower, upper = stack.bounds(state)
-    qdot = JacobianTranspose(stack, gain=gain).solve(state).qdot
+    qdot = JacobianTranspose(stack, law=law).solve(state).qdot
     assert np.all(qdot >= lower) and np.all(qdot <= upper)
     assert np.any((qdot == upper) | (qdot == lower))
 
@@ -174,22 +174,22 @@ class ZeroJacobianPose(PoseTask):
         return Rows.equality(J, self.offset, error=self.offset, jacobian=J, feedforward=np.zeros(6))
 
 
-@pytest.mark.parametrize("gain", GAINS)
-def test_bad_input_fails_cleanly(gain: str) -> None:
+@pytest.mark.parametrize("law", LAWS)
+def test_bad_input_fails_cleanly(law: str) -> None:
     model, q0, stack = arm_stack()
     _offset_target(stack, model, SMALL_DP)
-    solver = JacobianTranspose(stack, gain=gain)
+    solver = JacobianTranspose(stack, law=law)
     for label in ("q", "qdot_prev"):
         state = make_state(model, q0)
         setattr(state, label, np.full(7, np.nan))
         failed = solver.solve(state)
         assert failed.status is Status.FAILED and label in failed.message and np.all(failed.qdot == 0)
     zero = ZeroJacobianPose()
-    failed = JacobianTranspose(Stack([[zero]]), gain=gain).solve(make_state(model, q0))
+    failed = JacobianTranspose(Stack([[zero]]), law=law).solve(make_state(model, q0))
     assert failed.status is Status.FAILED and "no descent direction" in failed.message
     assert np.all(failed.qdot == 0)
     zero.offset = np.full(6, 1e-5)  # within the dead band: on target, nothing to do
-    on_target = JacobianTranspose(Stack([[zero]]), gain=gain).solve(make_state(model, q0))
+    on_target = JacobianTranspose(Stack([[zero]]), law=law).solve(make_state(model, q0))
     assert on_target.ok and np.all(on_target.qdot == 0)
 
 
@@ -203,8 +203,8 @@ def test_bad_configuration() -> None:
         JacobianTranspose(stack, weights=[1, 2, 3])
     with pytest.raises(ValueError, match="not all be zero"):
         JacobianTranspose(stack, weights=[0] * 6)
-    with pytest.raises(ValueError, match="gain must be one of buss, norm"):
-        JacobianTranspose(stack, gain="newton")
+    with pytest.raises(ValueError, match="law must be one of buss, norm"):
+        JacobianTranspose(stack, law="newton")
     for step in (0.0, 1.5, float("nan")):
         with pytest.raises(ValueError, match="step must be in"):
             JacobianTranspose(stack, step=step)
@@ -212,11 +212,11 @@ def test_bad_configuration() -> None:
         JacobianTranspose(Stack([[MinJointVelocity()]]))
 
 
-@pytest.mark.parametrize("gain", GAINS)
-def test_zero_pose_singularity_gives_a_finite_command(gain: str) -> None:
+@pytest.mark.parametrize("law", LAWS)
+def test_zero_pose_singularity_gives_a_finite_command(law: str) -> None:
     model = baxter.load("left")
     task = FramePose("left_gripper")
     state = make_state(model, np.zeros(7))
     task.set_target(pin.SE3(np.eye(3), np.array([0.5, 1.5, 0.2])))
-    solution = JacobianTranspose(Stack([[task]], limits=[JointVelocityLimits()]), gain=gain).solve(state)
+    solution = JacobianTranspose(Stack([[task]], limits=[JointVelocityLimits()]), law=law).solve(state)
     assert solution.ok and np.all(np.abs(solution.qdot) <= model.v_max)

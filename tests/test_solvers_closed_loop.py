@@ -48,7 +48,7 @@ def test_jacobian_transpose_converges_below_a_millimetre_and_a_milliradian_at_re
 def test_2020_jacobian_transpose_law_moves_and_keeps_converging_at_rest() -> None:
     # The 2020 error-norm gain makes the error decay like 1/t near the target, so it does not reach 1 mm in
     # seconds (measured: 12 mm after 3 s of rest, 2 mm after 30 s): check it follows, settles.
-    result = closed_loop(lambda stack: solvers.make("jtranspose", stack, gain="norm"), rest=3.0)
+    result = closed_loop(lambda stack: solvers.make("jtranspose", stack, law="norm"), rest=3.0)
     assert result.failures == 0
     assert result.velocity_excess <= 1e-12 and result.bound_excess <= 1e-12
     stop = 200  # end of the motion
@@ -124,7 +124,7 @@ SOFAR_FIXED = {
     "analytic6": {"onset": 5.1, "onset_rot": 0.0034, "rest": 1.2},
 }
 #: The 2020 constants of the solvers that have others by default.
-SOFAR_OPTIONS = {"icat-ik1-minvel": {"regularization": solvers.SOFAR_2020}, "jtranspose": {"gain": "norm"}}
+SOFAR_OPTIONS = {"icat-ik1-minvel": {"regularization": solvers.SOFAR_2020}, "jtranspose": {"law": "norm"}}
 
 
 @pytest.mark.parametrize("name", sorted(SOFAR_FIXED))

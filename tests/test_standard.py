@@ -44,7 +44,7 @@ def test_two_arms_track_both_grippers_at_one_level() -> None:
 
 
 def test_unknown_frames_and_task_names_are_rejected() -> None:
-    with pytest.raises(KeyError, match="unknown frame"):
+    with pytest.raises(ValueError, match="unknown frame"):
         standard_stack(ARM, "no_such_frame")
     with pytest.raises(KeyError, match="no task named"):
         standard_stack(ARM).task("FramePose[elbow]")

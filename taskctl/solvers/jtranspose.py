@@ -5,7 +5,7 @@ frame Jacobians ``J_i`` and the task-space metric ``W = diag(wp)``, a joint disp
 errors ``e_i − J_i·Δq`` to first order. The steepest-descent direction of ``½·Σ‖e_i − J_i·Δq‖²_W`` at
 ``Δq = 0`` is ``d = Σ J_iᵀ·W·e_i`` [rad].
 
-``gain="buss"`` (default) takes the step along ``d`` that minimises that linearised residual::
+``law="buss"`` (default) takes the step along ``d`` that minimises that linearised residual::
 
     α = argmin_α Σ‖e_i − α·J_i·d‖²_W = Σ⟨e_i, J_i·d⟩_W / Σ‖J_i·d‖²_W = ‖d‖² / Σ‖J_i·d‖²_W
 
@@ -19,7 +19,7 @@ arm's scale): over 500 configurations around Baxter's neutral pose it keeps the 
 zig-zag of exact line searches: closed loop on eight targets that stop, the error is below 1 mm / 1 mrad
 3.0 s after the stop on average, against 4.5 s with ``β = 1``; a smaller β lags more while the target moves.
 
-``gain="norm"`` is the 2020 law (after Buss's error-norm gains), ``qdot = Σ J_iᵀ·Kp·e_i / dt`` with
+``law="norm"`` is the 2020 law (after Buss's error-norm gains), ``qdot = Σ J_iᵀ·Kp·e_i / dt`` with
 ``Kp = diag(wp₁₋₃·‖e_p‖, wp₄₋₆·‖e_o‖)`` and ``wp = (20, 20, 20, 2, 2, 2)``: the gain vanishes with the error,
 which then decays like 1/t at rest (12 mm 3 s after the target stops, 2 mm after 30 s).
 
@@ -45,7 +45,7 @@ from taskctl.task import Rows, State
 
 WP_2020 = (20.0, 20.0, 20.0, 2.0, 2.0, 2.0)
 WP_BUSS = (3.0, 3.0, 3.0, 1.0, 1.0, 1.0)
-#: The default ``wp`` of each gain law.
+#: The default ``wp`` of each law.
 DEFAULT_WEIGHTS = {"buss": WP_BUSS, "norm": WP_2020}
 
 
@@ -93,11 +93,11 @@ class JacobianTranspose(PoseFollower):
         stack: hard limits and the pose-tracking task(s) to follow; its other tasks must be constraints
             (kept) or objectives (left out), see :class:`~taskctl.solvers.base.PoseFollower`.
         task: name of the pose task to follow (default: every :class:`~taskctl.task.PoseTask`).
-        gain: the proportional law, ``"buss"`` (optimal step along ``Jᵀ·W·e``) or ``"norm"`` (2020).
-        weights: wp, six weights ``[x y z rx ry rz]``, not all zero (default: ``DEFAULT_WEIGHTS[gain]``).
+        law: the proportional law, ``"buss"`` (optimal step along ``Jᵀ·W·e``) or ``"norm"`` (2020).
+        weights: wp, six weights ``[x y z rx ry rz]``, not all zero (default: ``DEFAULT_WEIGHTS[law]``).
         velocity_weights: wd, the six weights of the velocity-error gain (0: no velocity term).
         dead_band: 6-D error norm (m and rad mixed, as in 2020) below which a task counts as on target.
-        step: β, the fraction of Buss's optimal step taken, in (0, 1] (``gain="buss"`` only).
+        step: β, the fraction of Buss's optimal step taken, in (0, 1] (``law="buss"`` only).
     """
 
     name = "jtranspose"
@@ -108,17 +108,17 @@ class JacobianTranspose(PoseFollower):
         stack: Stack,
         *,
         task: str | None = None,
-        gain: str = "buss",
+        law: str = "buss",
         weights: Sequence[float] | None = None,
         velocity_weights: Sequence[float] = (0.0,) * 6,
         dead_band: float = 1e-4,
         step: float = 0.8,
     ) -> None:
         super().__init__(stack, task)
-        if gain not in DEFAULT_WEIGHTS:
-            raise ValueError(f"gain must be one of {', '.join(DEFAULT_WEIGHTS)}, got {gain!r}")
-        self.gain = gain
-        self.weights = _weights(DEFAULT_WEIGHTS[gain] if weights is None else weights, "weights")
+        if law not in DEFAULT_WEIGHTS:
+            raise ValueError(f"law must be one of {', '.join(DEFAULT_WEIGHTS)}, got {law!r}")
+        self.law = law
+        self.weights = _weights(DEFAULT_WEIGHTS[law] if weights is None else weights, "weights")
         if not np.any(self.weights > 0):
             raise ValueError("weights must not all be zero")
         self.velocity_weights = _weights(velocity_weights, "velocity_weights")
@@ -142,7 +142,7 @@ class JacobianTranspose(PoseFollower):
 
     def proportional(self, jacobians: Sequence[np.ndarray], errors: Sequence[np.ndarray]) -> np.ndarray:
         """The proportional joint displacement of one period [rad] for the tasks' Jacobians and errors."""
-        if self.gain == "buss":
+        if self.law == "buss":
             return self.step * buss_step(jacobians, errors, self.weights)
         return sum(J.T @ (norm_gains(self.weights, e) * e) for J, e in zip(jacobians, errors, strict=True))
 
