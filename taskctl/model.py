@@ -9,16 +9,21 @@ Frames and conventions:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+
+from taskctl.loaders import LimitOverride, LoadedArm, load_mjcf, load_urdf
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 class RobotModel:
-    """Forward kinematics and Jacobians of a fixed-base, revolute-joint arm, cached per configuration.
+    """Forward kinematics and Jacobians of a fixed-base arm of 1-dof joints, cached per configuration.
+
+    Build one from a file with :meth:`from_urdf` or :meth:`from_mjcf`.
 
     Args:
         model: Pinocchio model whose configuration vector is exactly ``joint_names`` (nq == nv == n).
@@ -62,6 +67,64 @@ class RobotModel:
         self._q = np.full(n, np.nan)
         self._q_bytes: bytes | None = None  # the bytes of the last validated q (the update cache's key)
         self._data_dot = model.createData()
+
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | Path,
+        joints: Sequence[str] | None = None,
+        end_effectors: Sequence[str] = (),
+        *,
+        locked: Mapping[str, float] | None = None,
+        q_min: LimitOverride = None,
+        q_max: LimitOverride = None,
+        v_max: LimitOverride = None,
+        name: str | None = None,
+    ) -> RobotModel:
+        """A fixed-base arm from a URDF file (its meshes are never read).
+
+        Args:
+            path: the URDF file.
+            joints: the controlled joints, in kinematic-tree order (default: every revolute, prismatic and
+                continuous joint); a continuous joint needs ``q_min``/``q_max`` from the user.
+            end_effectors: frame (link) names checked to exist, e.g. ``("panda_hand_tcp",)``.
+            locked: values [rad or m] at which other joints are locked (default 0 clipped into their limits).
+            q_min, q_max, v_max: limits overriding the file's, by joint name or one per joint [rad, rad/s].
+            name: a label (default: the robot name in the file).
+
+        Raises:
+            ValueError: a joint left without a position or velocity limit (by the file and the user).
+            KeyError: a joint name that is not a 1-dof joint of the file, or an unknown end-effector frame.
+        """
+        loaded = load_urdf(path, joints, locked, q_min, q_max, v_max)
+        return cls._from_loaded(loaded, end_effectors, name)
+
+    @classmethod
+    def from_mjcf(
+        cls,
+        path: str | Path,
+        joints: Sequence[str] | None = None,
+        end_effectors: Sequence[str] = (),
+        *,
+        locked: Mapping[str, float] | None = None,
+        q_min: LimitOverride = None,
+        q_max: LimitOverride = None,
+        v_max: LimitOverride = None,
+        name: str | None = None,
+    ) -> RobotModel:
+        """A fixed-base arm from an MJCF file (compiled by MuJoCo, its tree rebuilt in Pinocchio).
+
+        Bodies and sites are frames of the same name. Position limits are the joints' ``range``; MJCF has no
+        velocity limits, so ``v_max`` is required. Other joints are held at ``locked[name]`` (default: their
+        reference position); a free joint stays at its reference pose. Arguments as in :meth:`from_urdf`.
+        """
+        loaded = load_mjcf(path, joints, locked, q_min, q_max, v_max)
+        return cls._from_loaded(loaded, end_effectors, name)
+
+    @classmethod
+    def _from_loaded(cls, loaded: LoadedArm, end_effectors: Sequence[str], name: str | None) -> RobotModel:
+        label = name or loaded.model.name or "robot"
+        return cls(loaded.model, loaded.q_min, loaded.q_max, loaded.v_max, end_effectors, name=label)
 
     @property
     def q(self) -> np.ndarray:
