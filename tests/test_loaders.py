@@ -9,7 +9,10 @@ import pytest
 
 from taskctl.model import RobotModel
 
-INERTIA = '<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>'
+INERTIA = (
+    '<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>'
+    + "</inertial>"
+)
 URDF = """<robot name="two">
   <link name="base"/>
   <link name="l1">{INERTIA}</link>
