@@ -67,6 +67,8 @@ class RobotModel:
         self._q = np.full(n, np.nan)
         self._q_bytes: bytes | None = None  # the bytes of the last validated q (the update cache's key)
         self._data_dot = model.createData()
+        self._data_com = model.createData()
+        self._com_q_bytes: bytes | None = None
 
     @classmethod
     def from_urdf(
@@ -178,6 +180,24 @@ class RobotModel:
     def frame_jacobian(self, name: str) -> np.ndarray:
         """6×n Jacobian of frame ``name``, ``[linear; angular]``, LOCAL_WORLD_ALIGNED, at the last update."""
         return pin.getFrameJacobian(self.model, self.data, self.frame_id(name), _LWA)
+
+    def center_of_mass(self) -> np.ndarray:
+        """Centre of mass of the moving links (those of locked joints included; the links fixed to the base
+        excluded, as in Pinocchio) in the base frame at the last update (a copy) [m]."""
+        self._update_com()
+        return self._data_com.com[0].copy()
+
+    def center_of_mass_jacobian(self) -> np.ndarray:
+        """3×n Jacobian of the centre of mass (base frame) at the last update [m/rad]."""
+        self._update_com()
+        return self._data_com.Jcom
+
+    def _update_com(self) -> None:
+        if self._q_bytes is None:
+            raise RuntimeError("call update(q) before asking for the centre of mass")
+        if self._com_q_bytes != self._q_bytes:
+            pin.jacobianCenterOfMass(self.model, self._data_com, self._q, False)
+            self._com_q_bytes = self._q_bytes
 
     def frame_jacobian_dot_qdot(self, name: str, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         """``J̇(q, q̇)·q̇`` of frame ``name`` (6, ``[linear; angular]``, base frame) [m/s², rad/s²].

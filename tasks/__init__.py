@@ -1,19 +1,29 @@
 """Task objects: safety, tracking and optimization tasks for taskctl stacks."""
 
+from tasks.constraints import JointFreeze, LinearEquality
+from tasks.frames import AxisAlignment, CenterOfMass, LookAt, RelativeFramePose
 from tasks.optimization import MinJointVelocity, Posture
 from tasks.safety import JointLimitTask, JointPositionLimits, JointVelocityLimits, approach_bounds
 from tasks.standard import standard_stack
-from tasks.tracking import FramePose, FramePoseSecondOrder, FrameTarget
+from tasks.tracking import FrameOrientation, FramePose, FramePoseSecondOrder, FramePosition, FrameTarget
 
 __all__ = [
+    "AxisAlignment",
+    "CenterOfMass",
+    "FrameOrientation",
     "FramePose",
     "FramePoseSecondOrder",
+    "FramePosition",
     "FrameTarget",
+    "JointFreeze",
     "JointLimitTask",
     "JointPositionLimits",
     "JointVelocityLimits",
+    "LinearEquality",
+    "LookAt",
     "MinJointVelocity",
     "Posture",
+    "RelativeFramePose",
     "approach_bounds",
     "standard_stack",
 ]

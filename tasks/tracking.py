@@ -38,9 +38,9 @@ def _mask_indices(mask: Mask) -> np.ndarray | None:
     return np.flatnonzero(flags)
 
 
-def _gain_vector(gain: float | Sequence[float], label: str) -> np.ndarray:
-    """A gain given as a scalar or per coordinate, as a (6,) non-negative finite vector [1/s or 1/s²]."""
-    values = np.broadcast_to(np.asarray(gain, dtype=float), (6,)).copy()
+def _gain_vector(gain: float | Sequence[float], label: str, n: int = 6) -> np.ndarray:
+    """A gain given as a scalar or per coordinate, as a (n,) non-negative finite vector [1/s or 1/s²]."""
+    values = np.broadcast_to(np.asarray(gain, dtype=float), (n,)).copy()
     if not np.all(np.isfinite(values)) or np.any(values < 0):
         raise ValueError(f"{label} must be finite and non-negative, got {gain!r}")
     return values
@@ -117,11 +117,16 @@ class FrameTarget(Task):
         """Hold the frame where it is: target = its current pose (at the model's last update), at rest."""
         self.set_target(model.frame_pose(self.frame))
 
-    def error(self, model: RobotModel) -> np.ndarray:
+    def pose_error(self, model: RobotModel) -> np.ndarray:
         """Full (6,) pose error ``[p_ref − p; ρ]`` of the frame at the model's last update [m; rad]."""
         error = np.empty(6)
         self._error_into(model, error)
         return error
+
+    def error(self, model: RobotModel) -> np.ndarray:
+        """The pose error of the task's own rows (the mask's; all six without one) [m; rad]."""
+        error = self.pose_error(model)
+        return error if self._rows is None else error[self._rows]
 
     def _error_into(self, model: RobotModel, out: np.ndarray) -> None:
         """:meth:`error` into ``out`` (6,)."""
@@ -155,7 +160,7 @@ class FramePose(FrameTarget):
 
     def rows(self, state: State) -> Rows:
         """Equality rows: desired frame twist [m/s; rad/s]."""
-        error = self.error(state.model)
+        error = self.pose_error(state.model)
         J = state.model.frame_jacobian(self.frame)
         return self._masked_rows(J, self._desired(error), error)
 
@@ -171,7 +176,7 @@ class FramePose(FrameTarget):
             _clik(self.twist, self._gain, out.lower, out.lower)
         else:
             np.take(J, rows, axis=0, out=out.A)
-            np.take(self._desired(self.error(state.model)), rows, out=out.lower)
+            np.take(self._desired(self.pose_error(state.model)), rows, out=out.lower)
         return True
 
     def _desired(self, error: np.ndarray) -> np.ndarray:
@@ -179,6 +184,25 @@ class FramePose(FrameTarget):
         desired = np.empty(6)
         _clik(self.twist, self._gain, error, desired)
         return desired
+
+
+@dataclass(eq=False)
+class FramePosition(FramePose):
+    """Position-only CLIK of a frame: ``J_lin·qdot = v_ref + K·(p_ref − p)`` (3 rows, base frame) [m/s].
+
+    The target is still set as a pose (its rotation is ignored); :meth:`error` is ``p_ref − p`` (3,) [m].
+    """
+
+    mask: Mask = field(default="position", init=False)
+
+
+@dataclass(eq=False)
+class FrameOrientation(FramePose):
+    """Orientation-only CLIK of a frame: ``J_ang·qdot = ω_ref + K·log(R_ref·Rᵀ)`` (3 rows, base frame)
+    [rad/s]. The target is set as a pose (its translation is ignored); :meth:`error` is the rotation vector
+    (3,) [rad]."""
+
+    mask: Mask = field(default="orientation", init=False)
 
 
 @njit(cache=True)
@@ -213,7 +237,7 @@ class FramePoseSecondOrder(FrameTarget):
     def rows(self, state: State) -> Rows:
         """Equality rows: desired frame twist at the end of this period [m/s; rad/s]."""
         model = state.model
-        error = self.error(model)
+        error = self.pose_error(model)
         J = model.frame_jacobian(self.frame)
         twist_prev = J @ state.qdot_prev
         bias = model.frame_jacobian_dot_qdot(self.frame, state.q, state.qdot_prev)
