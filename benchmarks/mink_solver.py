@@ -49,16 +49,21 @@ QP_SOLVER = "daqp"
 
 
 def arm_model(spec: mujoco.MjSpec, joint_names: Sequence[str]) -> mujoco.MjModel:
-    """Compile ``spec`` with only the joints ``joint_names`` (others welded at 0, actuators dropped).
+    """Compile ``spec`` with only the joints ``joint_names`` (others welded at 0, actuators and the equality
+    constraints of removed joints dropped).
 
     The returned model's ``qpos`` is exactly ``joint_names``, in that order; ``ValueError`` otherwise.
     """
     spec = spec.copy()
     for actuator in list(spec.actuators):
         spec.delete(actuator)
+    removed = {joint.name for joint in spec.joints if joint.name not in joint_names}
     for joint in list(spec.joints):
-        if joint.name not in joint_names:
+        if joint.name in removed:
             spec.delete(joint)
+    for equality in list(spec.equalities):  # (e.g. a URDF mimic joint's coupling)
+        if {equality.name1, equality.name2} & removed:
+            spec.delete(equality)
     model = spec.compile()
     names = tuple(model.joint(j).name for j in range(model.njnt))
     if names != tuple(joint_names) or model.nq != len(joint_names):

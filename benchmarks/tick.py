@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from benchmarks.mink_solver import arm_model
-from robots import baxter
+from robots import baxter, catalog
 from taskctl import HQP, Controller, RobotModel, Stack, State
 from tasks import (
     FramePose,
@@ -52,6 +52,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--iterations", type=int, default=3000, help="timed ticks per configuration")
     parser.add_argument("--warmup", type=int, default=200, help="untimed ticks first")
     parser.add_argument("--json", type=Path, default=None, help="write the results as JSON here")
+    parser.add_argument(
+        "--robot",
+        choices=("baxter", *catalog.NAMES),
+        default="baxter",
+        help="baxter: every configuration below; another arm (robots.catalog): the HQP beside mink on it",
+    )
 
 
 @dataclass
@@ -62,11 +68,18 @@ class Trajectory:
     targets: dict[str, list[tuple[pin.SE3, np.ndarray]]]
 
 
-def record(model: RobotModel, frames: tuple[str, ...], ticks: int) -> Trajectory:
-    """Closed-loop run of the standard stack following circles: the states every configuration replays."""
-    stack = standard_stack(model, frames)
+def record(
+    model: RobotModel, frames: tuple[str, ...], ticks: int, q0: np.ndarray | None = None
+) -> Trajectory:
+    """Closed-loop run of the standard stack following circles: the states every configuration replays.
+    It starts at ``q0`` (also the posture; default: Baxter's start pose of the arms of ``frames``)."""
+    stack = standard_stack(model, frames, q0)
     controller = Controller(stack, HQP(stack), model, dt_nominal=DT)
-    q = np.concatenate([Q_START[side] for side in ("left", "right") if FRAMES[side] in frames])
+    q = (
+        np.concatenate([Q_START[side] for side in ("left", "right") if FRAMES[side] in frames])
+        if q0 is None
+        else q0
+    )
     model.update(q)
     starts = {frame: model.frame_pose(frame) for frame in frames}
     trajectory = Trajectory([], {frame: [] for frame in frames})
@@ -112,20 +125,26 @@ def hqp_tick(model: RobotModel, stack: Stack, trajectory: Trajectory, **options:
     return prepare, tick
 
 
-def mink_tick(model: RobotModel, trajectory: Trajectory) -> Config:
-    """mink's equivalent of the standard stack on the MuJoCo left arm (see ``benchmarks.mink_solver``)."""
-    mj = arm_model(mujoco.MjSpec.from_file(str(baxter.MJCF_PATH)), model.joint_names)
+def mink_tick(
+    model: RobotModel,
+    trajectory: Trajectory,
+    spec: mujoco.MjSpec | None = None,
+    ee: str = "left_gripper",
+    q_posture: np.ndarray | None = None,
+) -> Config:
+    """mink's equivalent of the standard stack on the MuJoCo model ``spec`` (default: the Baxter MJCF)
+    reduced to ``model``'s joints, tracking the site ``ee`` (see ``benchmarks.mink_solver``)."""
+    spec = mujoco.MjSpec.from_file(str(baxter.MJCF_PATH)) if spec is None else spec
+    mj = arm_model(spec, model.joint_names)
     configuration = mink.Configuration(mj)
-    frame = mink.FrameTask(
-        "left_gripper", "site", position_cost=1.0, orientation_cost=1.0, gain=min(1.0, 10 * DT)
-    )
+    frame = mink.FrameTask(ee, "site", position_cost=1.0, orientation_cost=1.0, gain=min(1.0, 10 * DT))
     posture = mink.PostureTask(mj, cost=0.1, gain=DT)
-    posture.set_target(model.neutral())
+    posture.set_target(model.neutral() if q_posture is None else q_posture)
     limits = [
         mink.ConfigurationLimit(mj, gain=0.5),
         mink.VelocityLimit(mj, dict(zip(model.joint_names, model.v_max, strict=True))),
     ]
-    targets = trajectory.targets["left_gripper"]
+    targets = trajectory.targets[ee]
 
     def prepare(k: int) -> np.ndarray:
         frame.set_target(mink.SE3.from_matrix(targets[k][0].homogeneous))
@@ -184,6 +203,31 @@ def configurations(ticks: int) -> dict[str, Config]:
     return configs
 
 
+def arm_configurations(name: str, ticks: int) -> dict[str, Config]:
+    """The HQP (standard stack, every backend; and a two-level stack: safety, pose) beside mink on an arm
+    of ``robots.catalog``, replaying a circle of its end effector from its home pose."""
+    recorded = catalog.load(name)
+    trajectory = record(recorded.model, (recorded.ee,), ticks, recorded.home)
+
+    def standard(**options: object) -> Config:
+        arm = catalog.load(name)
+        return hqp_tick(arm.model, standard_stack(arm.model, arm.ee, arm.home), trajectory, **options)
+
+    configs: dict[str, Config] = {
+        f"hqp-{backend}": standard(backend=backend) for backend in ("daqp", "proxqp")
+    }
+    configs["hqp-daqp-qp-only"] = standard(closed_form=False)
+    arm = catalog.load(name)
+    two_levels = Stack(
+        [[JointLimitTask()], [FramePose(arm.ee)]],
+        limits=[JointPositionLimits(gain=0.5), JointVelocityLimits()],
+    )
+    configs["levels-2"] = hqp_tick(arm.model, two_levels, trajectory)
+    arm = catalog.load(name)
+    configs["mink-daqp"] = mink_tick(arm.model, trajectory, arm.mujoco_spec(), arm.ee, arm.home)
+    return configs
+
+
 def measure(configs: dict[str, Config], iterations: int, warmup: int) -> dict[str, list[float]]:
     """Round-robin timing [µs]: at each tick every configuration runs once, in an order shuffled anew at
     every tick (seeded), so that no configuration always follows the same one (and inherits its cache
@@ -227,11 +271,7 @@ def checks(rows: list[dict[str, float | str]]) -> list[tuple[str, bool, str]]:
     per_level = [med[f"levels-{k}"] for k in range(1, 7)]
     return [
         ("hqp-daqp median ≤ 40 µs", med["hqp-daqp"] <= 40.0, f"{med['hqp-daqp']:.1f} µs"),
-        (
-            "hqp-daqp ≤ 0.5 × mink-daqp",
-            med["hqp-daqp"] <= 0.5 * med["mink-daqp"],
-            f"ratio {med['hqp-daqp'] / med['mink-daqp']:.2f}",
-        ),
+        *mink_ratio(rows),
         (
             "dof-14 ≤ 2 × dof-7",
             med["dof-14"] <= 2.0 * med["dof-7"],
@@ -245,19 +285,29 @@ def checks(rows: list[dict[str, float | str]]) -> list[tuple[str, bool, str]]:
     ]
 
 
+def mink_ratio(rows: list[dict[str, float | str]]) -> list[tuple[str, bool, str]]:
+    """The goal that applies to every robot: the HQP at most half mink's time."""
+    med = {row["name"]: float(row["median_us"]) for row in rows}
+    ratio = med["hqp-daqp"] / med["mink-daqp"]
+    return [("hqp-daqp ≤ 0.5 × mink-daqp", ratio <= 0.5, f"ratio {ratio:.2f}")]
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark, print the table and the goals, optionally write JSON."""
-    configs = configurations(args.warmup + args.iterations)
+    ticks = args.warmup + args.iterations
+    robot = getattr(args, "robot", "baxter")
+    configs = configurations(ticks) if robot == "baxter" else arm_configurations(robot, ticks)
     rows = summarise(measure(configs, args.iterations, args.warmup))
-    print(f"{'configuration':<20} {'median µs':>10} {'p99 µs':>10} {'mean µs':>10}")
+    print(f"{'configuration':<20} {'median µs':>10} {'p99 µs':>10} {'mean µs':>10}   ({robot})")
     for row in rows:
         print(f"{row['name']:<20} {row['median_us']:>10.1f} {row['p99_us']:>10.1f} {row['mean_us']:>10.1f}")
-    goals = checks(rows)
+    goals = checks(rows) if robot == "baxter" else mink_ratio(rows)
     for label, ok, detail in goals:
         print(f"{'PASS' if ok else 'MISS'}  {label}: {detail}")
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         payload = {
+            "robot": robot,
             "iterations": args.iterations,
             "results": rows,
             "goals": [{"goal": label, "met": ok, "value": detail} for label, ok, detail in goals],

@@ -1,6 +1,7 @@
-"""MuJoCo models of any fixed-base arm for :class:`taskctl.sim.MujocoSim`: from its MJCF or from its URDF.
+"""MuJoCo models of any fixed-base arm for :class:`taskctl.sim.MujocoSim`: from its MJCF or from its URDF
+(as ``mujoco.MjSpec``: ``.compile()`` gives the model).
 
-MuJoCo's URDF import reads neither ``package://`` paths nor COLLADA meshes, so :func:`mujoco_from_urdf`
+MuJoCo's URDF import reads neither ``package://`` paths nor COLLADA meshes, so :func:`urdf_spec`
 drops every mesh geometry (visual and collision) and keeps the URDF's links, joints and inertias: the
 kinematics and the rigid-body dynamics are the file's, the robot has no collision geometry (it is drawn
 with capsules between joint origins when rendered). Both builders then
@@ -30,18 +31,14 @@ ARMATURE = 0.1
 stiff servo stable at MuJoCo's 2 ms step on light wrist links."""
 
 
-def mujoco_from_mjcf(
-    path: str | Path, end_effectors: Sequence[str] = (), kp: float = SERVO_KP
-) -> mujoco.MjModel:
+def mjcf_spec(path: str | Path, end_effectors: Sequence[str] = (), kp: float = SERVO_KP) -> mujoco.MjSpec:
     """The MJCF's robot, with servos, gravity compensation and end-effector sites added where missing."""
     spec = mujoco.MjSpec.from_file(str(path))
     return _prepared(spec, end_effectors, kp)
 
 
-def mujoco_from_urdf(
-    path: str | Path, end_effectors: Sequence[str] = (), kp: float = SERVO_KP
-) -> mujoco.MjModel:
-    """The URDF's links, joints and inertias without meshes (see the module), as a MuJoCo model."""
+def urdf_spec(path: str | Path, end_effectors: Sequence[str] = (), kp: float = SERVO_KP) -> mujoco.MjSpec:
+    """The URDF's links, joints and inertias without meshes (see the module), as a MuJoCo model spec."""
     root = ET.parse(path).getroot()
     for link in root.iter("link"):
         for kind in ("visual", "collision"):
@@ -74,7 +71,7 @@ def _add_link_capsules(spec: mujoco.MjSpec) -> None:
                 )
 
 
-def _prepared(spec: mujoco.MjSpec, end_effectors: Sequence[str], kp: float) -> mujoco.MjModel:
+def _prepared(spec: mujoco.MjSpec, end_effectors: Sequence[str], kp: float) -> mujoco.MjSpec:
     driven = {actuator.target for actuator in spec.actuators}
     for joint in spec.joints:
         if (
@@ -96,4 +93,4 @@ def _prepared(spec: mujoco.MjSpec, end_effectors: Sequence[str], kp: float) -> m
         if body is None:
             raise KeyError(f"no body or site named {name!r} in the MuJoCo model")
         body.add_site(name=name)
-    return spec.compile()
+    return spec

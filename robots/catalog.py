@@ -15,7 +15,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from robots.arm import mujoco_from_mjcf, mujoco_from_urdf
+from robots.arm import mjcf_spec, urdf_spec
 from taskctl.model import RobotModel
 
 
@@ -28,14 +28,18 @@ class Arm:
         model: the controller's model (a fresh one per :func:`load`).
         ee: the end-effector frame (a site of the same name in the MuJoCo model).
         home: a comfortable start configuration [rad], in ``model.joint_names`` order.
-        mujoco_model: builds a fresh MuJoCo model of the robot (servos, gravity compensation, ee site).
+        mujoco_spec: builds a fresh MuJoCo spec of the robot (servos, gravity compensation, ee site).
     """
 
     name: str
     model: RobotModel
     ee: str
     home: np.ndarray
-    mujoco_model: Callable[[], mujoco.MjModel]
+    mujoco_spec: Callable[[], mujoco.MjSpec]
+
+    def mujoco_model(self) -> mujoco.MjModel:
+        """A fresh compiled MuJoCo model of the robot."""
+        return self.mujoco_spec().compile()
 
 
 def example_robot_data(relative: str) -> Path:
@@ -79,14 +83,14 @@ def _panda() -> Arm:
     joints = [f"panda_joint{i}" for i in range(1, 8)]
     model = RobotModel.from_urdf(path, joints, ["panda_hand_tcp"], name="panda")
     home = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
-    return Arm("panda", model, "panda_hand_tcp", home, lambda: mujoco_from_urdf(path, ["panda_hand_tcp"]))
+    return Arm("panda", model, "panda_hand_tcp", home, lambda: urdf_spec(path, ["panda_hand_tcp"]))
 
 
 def _ur5() -> Arm:
     path = example_robot_data("ur_description/urdf/ur5_robot.urdf")
     model = RobotModel.from_urdf(path, end_effectors=["tool0"], name="ur5")
     home = np.array([0.0, -1.571, 1.571, -1.571, -1.571, 0.0])
-    return Arm("ur5", model, "tool0", home, lambda: mujoco_from_urdf(path, ["tool0"]))
+    return Arm("ur5", model, "tool0", home, lambda: urdf_spec(path, ["tool0"]))
 
 
 UR5E_SPEED = np.pi
@@ -97,7 +101,7 @@ def _ur5e() -> Arm:
     path = menagerie_ur5e()
     model = RobotModel.from_mjcf(path, end_effectors=["attachment_site"], v_max=[UR5E_SPEED] * 6, name="ur5e")
     home = np.array([-1.5708, -1.5708, 1.5708, -1.5708, -1.5708, 0.0])  # the MJCF's "home" keyframe
-    return Arm("ur5e", model, "attachment_site", home, lambda: mujoco_from_mjcf(path, ["attachment_site"]))
+    return Arm("ur5e", model, "attachment_site", home, lambda: mjcf_spec(path, ["attachment_site"]))
 
 
 _CATALOG: dict[str, Callable[[], Arm]] = {"panda": _panda, "ur5": _ur5, "ur5e": _ur5e}
