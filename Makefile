@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench docs clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -29,5 +29,13 @@ bench: $(STAMP)
 	$(BIN)/taskctl bench tick
 	$(BIN)/taskctl bench track --jobs 2 --out out/bench
 
+$(VENV)/.docs-installed: pyproject.toml | $(BIN)/python
+	$(BIN)/pip install -q -e ".[docs]"
+	touch $@
+
+# The API reference from the docstrings (mkdocs + mkdocstrings) into site/.
+docs: $(VENV)/.docs-installed
+	PYTHONPATH=. $(BIN)/mkdocs build --site-dir site
+
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) out site

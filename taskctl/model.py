@@ -27,7 +27,8 @@ class RobotModel:
 
     Args:
         model: Pinocchio model whose configuration vector is exactly ``joint_names`` (nq == nv == n).
-        q_min, q_max: joint position limits [rad], in joint order (kept as read-only copies).
+        q_min: lower joint position limits [rad], in joint order (kept as a read-only copy).
+        q_max: upper joint position limits [rad], likewise.
         v_max: joint speed limits [rad/s] (positive), in joint order (a read-only copy).
         end_effectors: names of the end-effector frames of this model.
         name: a label for reports.
@@ -91,7 +92,9 @@ class RobotModel:
                 continuous joint); a continuous joint needs ``q_min``/``q_max`` from the user.
             end_effectors: frame (link) names checked to exist, e.g. ``("panda_hand_tcp",)``.
             locked: values [rad or m] at which other joints are locked (default 0 clipped into their limits).
-            q_min, q_max, v_max: limits overriding the file's, by joint name or one per joint [rad, rad/s].
+            q_min: lower position limits overriding the file's, by joint name or one per joint [rad].
+            q_max: upper position limits, likewise [rad].
+            v_max: speed limits, likewise [rad/s].
             name: a label (default: the robot name in the file).
 
         Raises:
