@@ -14,13 +14,16 @@ import numpy as np
 import pinocchio as pin
 
 from robots import baxter
-from taskctl import HQP, Controller, Rows, Stack, State, Task
+from taskctl import HQP, Controller, Rows, Stack, State
+from taskctl.task import Constraint
 from tasks import FramePose, JointPositionLimits, JointVelocityLimits, MinJointVelocity, Posture
 
 
 @dataclass(eq=False)
-class AbovePlane(Task):
+class AbovePlane(Constraint):
     """``z(frame) ≥ height`` in the base frame, as the velocity damper ``ż ≥ gain·(height − z)`` [m/s].
+
+    A :class:`~taskctl.task.Constraint` (only inequality rows): every solver keeps it, or refuses the stack.
 
     Attributes:
         frame: the frame kept above the plane; height: the plane's z [m]; gain: [1/s].
@@ -35,8 +38,7 @@ class AbovePlane(Task):
         model = state.model
         z = model.frame_pose(self.frame).translation[2]
         A = model.frame_jacobian(self.frame)[2:3].copy()
-        lower = np.array([self.gain * (self.height - z)])
-        return Rows(A, lower, np.array([np.inf]), np.ones(1), lower)
+        return Rows.inequality(A, lower=self.gain * (self.height - z))
 
 
 def main(seconds: float = 3.0) -> dict[str, float]:

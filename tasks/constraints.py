@@ -32,6 +32,12 @@ class JointFreeze(Task):
             raise ValueError(f"{self.name}: give distinct joint names, got {list(self.joints)}")
         self._cache: tuple[tuple[str, ...], np.ndarray, np.ndarray] | None = None
 
+    def check(self, model: RobotModel) -> None:
+        """``ValueError`` naming the task when a joint is not a joint of ``model``."""
+        missing = [name for name in self.joints if name not in model.joint_names]
+        if missing:
+            raise ValueError(f"{self.name}: joints {missing} are not joints of {model.name}")
+
     def rows(self, state: State) -> Rows:
         """Equality rows ``qdot[i] = 0`` for the frozen joints."""
         A, zero = self._matrix(state.model)
@@ -39,9 +45,7 @@ class JointFreeze(Task):
 
     def _matrix(self, model: RobotModel) -> tuple[np.ndarray, np.ndarray]:
         if self._cache is None or self._cache[0] != model.joint_names:
-            missing = [name for name in self.joints if name not in model.joint_names]
-            if missing:
-                raise KeyError(f"{self.name}: joints {missing} are not joints of {model.name}")
+            self.check(model)
             A = np.zeros((len(self.joints), model.nq))
             A[np.arange(len(self.joints)), [model.joint_names.index(name) for name in self.joints]] = 1.0
             self._cache = (model.joint_names, frozen(A), frozen(np.zeros(len(self.joints))))
@@ -85,6 +89,10 @@ class LinearEquality(Task):
         self._check(state.model)
         error = self.d - self.C @ state.q
         return Rows.equality(self.C, self.gain * error, error=error, jacobian=self.C)
+
+    def check(self, model: RobotModel) -> None:
+        """``ValueError`` naming the task when ``C`` does not have one column per joint of ``model``."""
+        self._check(model)
 
     def _check(self, model: RobotModel) -> None:
         if self.C.shape[1] != model.nq:

@@ -32,6 +32,15 @@ def _unit(v: Sequence[float], label: str) -> np.ndarray:
     return v / norm
 
 
+def _check_frames(task: Task, model: RobotModel, *frames: str) -> None:
+    """``ValueError`` naming ``task`` when a frame is not a frame of ``model``."""
+    for frame in frames:
+        try:
+            model.frame_id(frame)
+        except KeyError as exc:
+            raise ValueError(f"{task.name}: {exc.args[0]}") from None
+
+
 def _positive_gain(gain: float) -> float:
     if not (np.isfinite(gain) and gain >= 0):
         raise ValueError(f"gain must be finite and non-negative, got {gain!r}")
@@ -63,6 +72,10 @@ class RelativeFramePose(Task):
         if not self.name:
             self.name = f"{type(self).__name__}[{self.frame}|{self.root}]"
         self._gain = _gain_vector(self.gain, "gain")
+
+    def check(self, model: RobotModel) -> None:
+        """``ValueError`` naming the task when ``frame`` or ``root`` is not a frame of ``model``."""
+        _check_frames(self, model, self.frame, self.root)
 
     def set_target(self, pose: pin.SE3, twist: np.ndarray | None = None) -> None:
         """Target pose of ``frame`` in ``root``'s frame and, optionally, its relative twist (root axes)."""
@@ -133,6 +146,10 @@ class AxisAlignment(Task):
             self.name = f"{type(self).__name__}[{self.frame}]"
         self._axis = _unit(self.axis, "axis")
         self._gain = _positive_gain(self.gain)
+
+    def check(self, model: RobotModel) -> None:
+        """``ValueError`` naming the task when its frame is not a frame of ``model``."""
+        _check_frames(self, model, self.frame)
 
     def set_target(self, direction: Sequence[float]) -> None:
         """The direction [-] (base frame, normalised) the axis should point along."""

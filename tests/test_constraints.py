@@ -54,7 +54,7 @@ def test_freeze_rows_and_unknown_joints() -> None:
     rows = JointFreeze(["left_w2", "left_s1"]).rows(State(ARM, Q, np.zeros(7), 0.01))
     np.testing.assert_array_equal(rows.A, np.eye(7)[[6, 1]])
     np.testing.assert_array_equal(rows.lower, [0.0, 0.0])
-    with pytest.raises(KeyError, match="right_s0"):
+    with pytest.raises(ValueError, match="right_s0"):
         JointFreeze(["right_s0"]).rows(State(ARM, Q, np.zeros(7), 0.01))
     with pytest.raises(ValueError, match="distinct"):
         JointFreeze(["left_s1", "left_s1"])

@@ -4,12 +4,14 @@ mass-weighted sum, and each task converging under the HQP."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from robots import baxter
-from taskctl import HQP, Controller, Stack, State
+from taskctl import HQP, Controller, Stack, State, solvers
 from tasks import (
     AxisAlignment,
     CenterOfMass,
@@ -191,3 +193,21 @@ def test_targets_and_arguments_are_validated() -> None:
     look.set_target(BOTH.frame_pose("left_gripper").translation)
     with pytest.raises(ValueError, match="at the target point"):
         look.rows(_state(Q))
+
+
+@pytest.mark.parametrize(
+    "task", [LookAt("left_gripper"), CenterOfMass(), RelativeFramePose("left_gripper", "right_gripper")]
+)
+def test_pose_only_solvers_refuse_these_tasks_by_name(task) -> None:  # noqa: ANN001
+    stack = Stack(
+        [[FramePose("left_gripper")], [task]], limits=[JointPositionLimits(), JointVelocityLimits()]
+    )
+    for name in ("jtranspose", "analytic6"):
+        with pytest.raises(ValueError, match=f"cannot honour {re.escape(task.name)}"):
+            solvers.make(name, stack)
+
+
+def test_frame_names_are_checked_when_the_stack_is_checked() -> None:
+    stack = Stack([[LookAt("no_such_frame")], [RelativeFramePose("left_gripper", "nowhere")]])
+    with pytest.raises(ValueError, match="LookAt"):
+        stack.check(BOTH)
