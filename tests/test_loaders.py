@@ -148,3 +148,23 @@ def test_mjcf_jacobian_matches_finite_differences(mjcf) -> None:  # noqa: ANN001
         dq[i] = eps
         model.update(q + dq)
         np.testing.assert_allclose((model.frame_pose("tool").translation - p0) / eps, J[:3, i], atol=1e-6)
+
+
+def test_mjcf_free_joint_is_held_at_its_reference_pose_and_a_ball_joint_is_refused(tmp_path) -> None:  # noqa: ANN001
+    free = MJCF.replace(
+        '<body name="base" pos="0.1 0.2 0.3" quat="0 0 0 1">',
+        '<body name="base" pos="0.1 0.2 0.3" quat="0 0 0 1">\n      <freejoint/><geom size="0.05" mass="1"/>',
+    )
+    path = tmp_path / "free.xml"
+    path.write_text(free)
+    model = RobotModel.from_mjcf(path, ["ja", "jb", "jc"], ["tool"], v_max=[1.0, 1.0, 0.5])
+    mj = mujoco.MjModel.from_xml_path(str(path))
+    data = mujoco.MjData(mj)
+    data.qpos[7:] = [0.3, -0.2, 0.1]
+    mujoco.mj_kinematics(mj, data)
+    model.update(np.array([0.3, -0.2, 0.1]))
+    np.testing.assert_allclose(model.frame_pose("tool").translation, data.site_xpos[0], atol=1e-12)
+    ball = MJCF.replace('type="hinge" axis="0 1 1" range="-2 2"', 'type="ball"')
+    path.write_text(ball)
+    with pytest.raises(ValueError, match="only hinge and slide"):
+        RobotModel.from_mjcf(path, ["ja", "jc"], v_max=[1.0, 1.0])
