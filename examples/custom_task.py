@@ -14,8 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from robots import baxter
-from taskctl import HQP, Controller, Rows, Stack, State
-from taskctl.task import Constraint
+from taskctl import HQP, Constraint, Controller, Rows, Stack, State
 from tasks import FramePose, JointPositionLimits, JointVelocityLimits, MinJointVelocity, Posture
 
 

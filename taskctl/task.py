@@ -144,10 +144,12 @@ def check_rows(name: str, rows: Rows, n: int, *, closed_form: bool = False) -> N
     if not np.isfinite(A).all():
         raise TaskError(f"{name}: non-finite entries in A")
     if np.isnan(lower).any() or np.isnan(upper).any():
-        raise TaskError(f"{name}: NaN bounds at rows {np.flatnonzero(np.isnan(lower) | np.isnan(upper))}")
+        raise TaskError(
+            f"{name}: NaN bounds at rows {np.flatnonzero(np.isnan(lower) | np.isnan(upper)).tolist()}"
+        )
     crossed = lower > upper
     if crossed.any():
-        raise TaskError(f"{name}: crossed bounds (lower > upper) at rows {np.flatnonzero(crossed)}")
+        raise TaskError(f"{name}: crossed bounds (lower > upper) at rows {np.flatnonzero(crossed).tolist()}")
     if (lower == np.inf).any() or (upper == -np.inf).any():
         raise TaskError(f"{name}: a row with lower = +inf or upper = -inf cannot be met")
     for label, value in (("activation", rows.activation), ("reference", rows.reference)) * closed_form:
@@ -204,6 +206,55 @@ class Task(ABC):
 
     def reset(self) -> None:  # noqa: B027 - optional hook, most tasks are stateless
         """Forget any internal history (called by the controller's reset)."""
+
+
+@dataclass(eq=False)
+class RowWeights(Task):
+    """Per-row weights for another task: ``weights[i]`` multiplies the squared residual of its row ``i``
+    (e.g. mink's position and orientation costs of a pose task: ``RowWeights(pose, [1, 1, 1, .1, .1, .1])``).
+
+    Row ``i`` is scaled by ``√weights[i]`` (A, both bounds and the reference), which weighs its residual by
+    ``weights[i]`` in its level's sum and leaves every row's feasible set, hence the priorities, as they were;
+    the task's weight in its level multiplies on top. Activation, error, Jacobian and feed-forward are the
+    task's own.
+
+    Attributes:
+        task: the weighted task (named like it unless ``name`` is given).
+        weights: one positive, finite weight per row.
+    """
+
+    task: Task
+    weights: np.ndarray
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            self.name = self.task.name
+        weights = np.array(self.weights, dtype=float)
+        if weights.ndim != 1 or not (np.isfinite(weights).all() and (weights > 0).all()):
+            raise ValueError(
+                f"{self.name}: weights must be positive and finite, one per row, got {self.weights!r}"
+            )
+        self.weights, self._scale = weights, np.sqrt(weights)
+
+    def rows(self, state: State) -> Rows:
+        """The task's rows, row ``i`` scaled by ``√weights[i]``."""
+        rows = task_rows(self.task, state)
+        scale = self._scale
+        if rows.lower.shape != scale.shape:
+            raise ValueError(f"{self.name}: {scale.shape[0]} weights for {rows.lower.shape[0]} rows")
+        reference = None if rows.reference is None else rows.reference * scale
+        return Rows(
+            rows.A * scale[:, None], rows.lower * scale, rows.upper * scale, rows.activation, reference,
+            rows.error, rows.jacobian, rows.feedforward,
+        )  # fmt: skip
+
+    def check(self, model: RobotModel) -> None:
+        """The weighted task's check."""
+        self.task.check(model)
+
+    def reset(self) -> None:
+        """Reset the weighted task."""
+        self.task.reset()
 
 
 class PoseTask(Task):

@@ -6,6 +6,7 @@ from tasks.optimization import MinJointVelocity, Posture
 from tasks.safety import JointLimitTask, JointPositionLimits, JointVelocityLimits, approach_bounds
 from tasks.standard import standard_stack
 from tasks.tracking import FrameOrientation, FramePose, FramePoseSecondOrder, FramePosition, FrameTarget
+from tasks.variants import icat_variant
 
 __all__ = [
     "AxisAlignment",
@@ -25,5 +26,6 @@ __all__ = [
     "Posture",
     "RelativeFramePose",
     "approach_bounds",
+    "icat_variant",
     "standard_stack",
 ]
