@@ -9,6 +9,8 @@ import re
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from robots import baxter
 from taskctl import HQP, Controller, Stack, State, solvers
@@ -24,6 +26,7 @@ from tasks import (
     MinJointVelocity,
     RelativeFramePose,
 )
+from tasks.frames import _tangent_basis
 
 BOTH = baxter.load("both")
 Q = np.r_[0.2, -0.6, 0.1, 1.2, -0.2, 0.7, 0.3, -0.3, -0.5, 0.2, 1.0, 0.3, 0.6, -0.2]
@@ -211,3 +214,27 @@ def test_frame_names_are_checked_when_the_stack_is_checked() -> None:
     stack = Stack([[LookAt("no_such_frame")], [RelativeFramePose("left_gripper", "nowhere")]])
     with pytest.raises(ValueError, match="LookAt"):
         stack.check(BOTH)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-1e3, 1e3), min_size=3, max_size=3).filter(lambda v: np.linalg.norm(v) > 1e-6))
+def test_the_tangent_basis_is_orthonormal_and_across_the_axis(vector: list[float]) -> None:
+    a = np.array(vector) / np.linalg.norm(vector)
+    B = _tangent_basis(a)
+    np.testing.assert_allclose(B @ B.T, np.eye(2), atol=1e-12)
+    np.testing.assert_allclose(B @ a, np.zeros(2), atol=1e-12)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(-1.0, 1.0), min_size=7, max_size=7))
+def test_axis_alignment_error_vanishes_when_the_axis_already_points_along_the_target(
+    offsets: list[float],
+) -> None:
+    arm = baxter.load("left")
+    q = np.clip(Q[:7] + np.array(offsets), arm.q_min, arm.q_max)
+    arm.update(q)
+    task = AxisAlignment("left_gripper", axis=(0.0, 1.0, 0.0))
+    task.set_target(task.world_axis(arm))
+    np.testing.assert_allclose(task.error(arm), np.zeros(2), atol=1e-12)
+    rows = task.rows(State(arm, q, np.zeros(7), 0.01))
+    assert np.isfinite(rows.A).all() and np.abs(rows.lower).max() < 1e-11
