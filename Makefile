@@ -19,7 +19,7 @@ demo: $(STAMP)
 	MUJOCO_GL=egl $(BIN)/taskctl demo --out out/demo
 
 test: $(STAMP)
-	MUJOCO_GL=egl $(BIN)/python -m pytest -n 2 -q
+	MUJOCO_GL=egl $(BIN)/python -m pytest -n 2 --dist loadgroup -q
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -27,6 +27,7 @@ class CaseResult:
         series: time series for the plots (``t``, ``pos_err``, ``ori_err`` for tracking runs; ``converge_s``
             and ``final_pos_err`` for random-reach), lists of floats.
         note: why the case was skipped, or a remark for the report.
+        error: the exception that failed the job (``"<Type>: <message>"``), or "".
     """
 
     scenario: str
@@ -34,15 +35,17 @@ class CaseResult:
     metrics: dict[str, Value] = field(default_factory=dict)
     series: dict[str, list[float]] = field(default_factory=dict, repr=False)
     note: str = ""
+    error: str = ""
 
     @property
     def skipped(self) -> bool:
-        """True when the case did not run (its note says why)."""
+        """True when the case did not run (its note or error says why)."""
         return not self.metrics
 
     def record(self) -> dict[str, Value]:
-        """The flat JSON record of this result."""
-        return {"scenario": self.scenario, "solver": self.solver, **self.metrics, "note": self.note}
+        """The flat JSON record of this result (``error`` only when the job failed)."""
+        error = {"error": self.error} if self.error else {}
+        return {"scenario": self.scenario, "solver": self.solver, **self.metrics, "note": self.note, **error}
 
 
 @dataclass(frozen=True)
@@ -115,6 +118,7 @@ def markdown(results: Sequence[CaseResult], reach_scenario: str = "random-reach"
     if goals:
         parts.append("Goals:\n\n" + "\n".join(f"- {line}" for line in goals))
     notes = [f"- {r.scenario} × {r.solver}: {r.note}" for r in results if r.note]
+    notes += [f"- {r.scenario} × {r.solver}: failed: {r.error}" for r in results if r.error]
     if notes:
         parts.append("Notes:\n\n" + "\n".join(notes))
     return "\n\n".join(parts) + "\n"

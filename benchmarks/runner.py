@@ -33,12 +33,14 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import closing
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from benchmarks import measures
+from benchmarks.engine import Engine, LocalEngine
 from benchmarks.mink_solver import for_baxter
 from benchmarks.report import CaseResult, Value
 from benchmarks.scenarios import (
@@ -74,8 +76,18 @@ def solver_names() -> list[str]:
     return [*solvers.names(), MINK]
 
 
-def _make_solver(name: str, stack: Stack, model: RobotModel) -> Solver:
-    return for_baxter(stack, model) if name == MINK else solvers.make(name, stack)
+SOLVER_PARAMS = frozenset({"backend"})
+"""Job parameters that go to the solver (the HQP's QP backend); the others go to ``standard_stack``."""
+
+Params = tuple[tuple[str, Any], ...]
+
+
+def _make_solver(name: str, stack: Stack, model: RobotModel, **options: Any) -> Solver:
+    if name != MINK:
+        return solvers.make(name, stack, **options)
+    if options:
+        raise ValueError(f"mink takes no solver options, got {', '.join(options)}")
+    return for_baxter(stack, model)
 
 
 @dataclass(frozen=True)
@@ -86,12 +98,15 @@ class Job:
         scenario, solver: names (see ``benchmarks.scenarios.names`` and ``solver_names``).
         kinematic: kinematic instead of physics simulation.
         options: scenario options (quick, random-reach count and seed, data folder).
+        params: (name, value) pairs: ``SOLVER_PARAMS`` for the solver, keyword arguments of
+            ``tasks.standard.standard_stack`` otherwise (defaults where absent).
     """
 
     scenario: str
     solver: str
     kinematic: bool = False
     options: ScenarioOptions = field(default_factory=ScenarioOptions)
+    params: Params = ()
 
 
 class Rig:
@@ -101,13 +116,16 @@ class Rig:
         solver: a name of ``solver_names()``.
         q_posture: the posture task's preferred configuration [rad].
         kinematic: kinematic instead of physics simulation.
+        params: stack and solver parameters (see ``Job``).
     """
 
-    def __init__(self, solver: str, q_posture: np.ndarray, kinematic: bool) -> None:
+    def __init__(self, solver: str, q_posture: np.ndarray, kinematic: bool, params: Params = ()) -> None:
         self.model = baxter.load()
-        self.stack = standard_stack(self.model, q_posture=q_posture)
+        stack_options = {k: v for k, v in params if k not in SOLVER_PARAMS}
+        self.stack = standard_stack(self.model, q_posture=q_posture, **stack_options)
         self.task = self.stack.task("FramePose[left_gripper]")
-        self.solver = _make_solver(solver, self.stack, self.model)
+        solver_options = {k: v for k, v in params if k in SOLVER_PARAMS}
+        self.solver = _make_solver(solver, self.stack, self.model, **solver_options)
         self.controller = Controller(self.stack, self.solver, self.model, dt_nominal=DT)
         self.sim = MujocoSim(self.model, baxter.mujoco_model(scene=False), period=DT, kinematic=kinematic)
 
@@ -446,10 +464,10 @@ def run_part(part: Part) -> PartResult:
         return PartResult(0.0, CaseResult(job.scenario, job.solver, note=str(exc)))
     if isinstance(scenario, ReachScenario):
         goals = range(part.index, len(scenario.goals), part.count)
-        rig = Rig(job.solver, model.neutral(), kinematic=True)
+        rig = Rig(job.solver, model.neutral(), True, job.params)
         outcomes = run_reach(scenario, rig, goals)
         return PartResult(time.perf_counter() - started, outcomes=outcomes)
-    result = run_tracking(scenario, Rig(job.solver, scenario.q0, job.kinematic))
+    result = run_tracking(scenario, Rig(job.solver, scenario.q0, job.kinematic, job.params))
     return PartResult(time.perf_counter() - started, result)
 
 
@@ -470,31 +488,68 @@ def run_job(job: Job) -> CaseResult:
     return merge(job, [run_part(part) for part in parts(job)])
 
 
+@dataclass
+class Grid:
+    """The outcome of a grid of jobs.
+
+    Attributes:
+        results: the finished jobs' results, in job order (a job that raised is a result with its error).
+        retries: parts resubmitted after their worker died, over every job.
+        interrupted: the run was cancelled (Ctrl-C) before every job finished.
+    """
+
+    results: list[CaseResult]
+    retries: int = 0
+    interrupted: bool = False
+
+    @property
+    def errors(self) -> int:
+        """Jobs that failed."""
+        return sum(bool(r.error) for r in self.results)
+
+
+def run_grid(
+    jobs: Sequence[Job], engine: Engine, progress: Callable[[CaseResult], None] | None = None
+) -> Grid:
+    """Run every part of every job on ``engine``; ``progress`` is called in this process as each job finishes.
+    A part that raised fails its job (the error is in its result; the others go on). On ``KeyboardInterrupt``
+    the outstanding parts are cancelled and the jobs that finished are returned."""
+    items = [(index, part) for index, job in enumerate(jobs) for part in parts(job)]
+    pending = {index: len(parts(job)) for index, job in enumerate(jobs)}
+    done: dict[int, list[PartResult]] = {index: [] for index in pending}
+    errors: dict[int, str] = {}
+    finished: dict[int, CaseResult] = {}
+    retries = 0
+    interrupted = False
+    with closing(engine.imap(run_part, [part for _, part in items])) as outcomes:
+        try:
+            for outcome in outcomes:
+                index = items[outcome.index][0]
+                retries += outcome.retries
+                if outcome.error:
+                    errors.setdefault(index, outcome.error)
+                else:
+                    done[index].append(outcome.value)
+                pending[index] -= 1
+                if pending[index] == 0:
+                    finished[index] = _finish(jobs[index], done[index], errors.get(index, ""))
+                    if progress is not None:
+                        progress(finished[index])
+        except KeyboardInterrupt:
+            interrupted = True
+    return Grid([finished[i] for i in sorted(finished)], retries, interrupted)
+
+
+def _finish(job: Job, results: list[PartResult], error: str) -> CaseResult:
+    """The case result of a job whose parts are all done: merged, or the first error of a failed part."""
+    if error:
+        return CaseResult(job.scenario, job.solver, error=error)
+    return merge(job, results)
+
+
 def run_all(
     jobs: Sequence[Job], workers: int = 1, progress: Callable[[CaseResult], None] | None = None
 ) -> list[CaseResult]:
-    """Run every job (its parts in ``workers`` processes when > 1, in job order); results in job order.
-    ``progress`` is called in the parent as each case finishes."""
-    if workers <= 1:
-        results = []
-        for job in jobs:
-            results.append(run_job(job))
-            if progress is not None:
-                progress(results[-1])
-        return results
-    done: dict[int, list[PartResult]] = {index: [] for index in range(len(jobs))}
-    finished: dict[int, CaseResult] = {}
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = {
-            pool.submit(run_part, part): (index, len(parts(job)))
-            for index, job in enumerate(jobs)
-            for part in parts(job)
-        }
-        for future in as_completed(futures):
-            index, count = futures[future]
-            done[index].append(future.result())
-            if len(done[index]) == count:
-                finished[index] = merge(jobs[index], done[index])
-                if progress is not None:
-                    progress(finished[index])
-    return [finished[index] for index in range(len(jobs))]
+    """The results of every job on the local engine (``workers`` processes), in job order (see
+    ``run_grid``)."""
+    return run_grid(jobs, LocalEngine(workers), progress).results

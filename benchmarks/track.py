@@ -1,8 +1,9 @@
 """``taskctl bench track``: the scenarios × solvers tracking benchmark on the MuJoCo Baxter.
 
-Runs every selected (scenario, solver) pair as one job (``--jobs N`` processes), shows a progress bar, prints
-the Markdown report and writes ``DIR/report.md``, ``DIR/results.json`` and one ``DIR/<scenario>.png`` per
-scenario (``--out DIR``, default ``out/bench``), plus ``--json PATH`` if given.
+Runs every selected (scenario, solver) pair as one job, on this machine (``--engine local --jobs N``
+processes) or as Ray tasks (``--engine ray [--address ADDR]``, see ``benchmarks.engine``), shows a progress
+bar, prints the Markdown report and writes ``DIR/report.md``, ``DIR/results.json`` and one
+``DIR/<scenario>.png`` per scenario (``--out DIR``, default ``out/bench``), plus ``--json PATH`` if given.
 """
 
 from __future__ import annotations
@@ -12,12 +13,11 @@ import time
 from pathlib import Path
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from benchmarks import scenarios
+from benchmarks import launch, scenarios
 from benchmarks.plots import plot_all
-from benchmarks.report import CaseResult, write
-from benchmarks.runner import Job, run_all, solver_names
+from benchmarks.report import write
+from benchmarks.runner import Job, solver_names
 from benchmarks.scenarios import ScenarioOptions
 
 DEFAULT_OUT = Path("out/bench")
@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument("--json", type=Path, metavar="PATH", help="also write the JSON results here")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR", help="report and plot folder")
-    parser.add_argument("--jobs", type=int, default=1, metavar="N", help="parallel processes (default 1)")
+    launch.add_arguments(parser)
     parser.add_argument("--quick", action="store_true", help="smaller variants (40 random-reach goals, …)")
     parser.add_argument("--kinematic", action="store_true", help="kinematic simulation instead of physics")
     parser.add_argument("--reach-count", type=int, metavar="N", help="random-reach goals (default 1000)")
@@ -48,8 +48,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def jobs_from(args: argparse.Namespace) -> list[Job]:
     """The jobs of the selection, longest first (``random-reach``) so that the pool stays busy."""
-    if args.jobs < 1:
-        raise ValueError(f"--jobs must be at least 1, got {args.jobs}")
     if args.reach_count is not None and args.reach_count < 1:
         raise ValueError(f"--reach-count must be at least 1, got {args.reach_count}")
     options = ScenarioOptions(args.quick, args.reach_count, args.seed, str(args.data))
@@ -61,19 +59,22 @@ def jobs_from(args: argparse.Namespace) -> list[Job]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the benchmark; 0 on success, 2 for bad arguments."""
+    """Run the benchmark; 0 on success, 2 for bad arguments, 130 when interrupted (after writing what
+    finished)."""
     console = Console(stderr=True)
     try:
         jobs = jobs_from(args)
+        engine = launch.engine_from(args)
     except ValueError as exc:
         console.print(f"[red]error:[/red] {exc}")
         return 2
     started = time.perf_counter()
-    results = _run_with_progress(jobs, args.jobs, console)
+    grid = launch.run(jobs, engine, console, "bench track")
+    results = grid.results
     meta = {
         "kinematic": args.kinematic,
         "quick": args.quick,
-        "jobs": args.jobs,
+        **launch.meta(grid, engine),
         "seed": args.seed,
         "dt_s": 0.01,
         "wall_time_s": round(time.perf_counter() - started, 1),
@@ -86,15 +87,4 @@ def run(args: argparse.Namespace) -> int:
     console.print(
         f"wrote {args.out / 'report.md'} and {args.out / 'results.json'} in {meta['wall_time_s']} s"
     )
-    return 0
-
-
-def _run_with_progress(jobs: list[Job], workers: int, console: Console) -> list[CaseResult]:
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
-    with Progress(*columns, console=console, transient=True) as progress:
-        bar = progress.add_task("bench track", total=len(jobs))
-
-        def done(result: CaseResult) -> None:
-            progress.update(bar, advance=1, description=f"{result.scenario} × {result.solver}")
-
-        return run_all(jobs, workers, done)
+    return launch.INTERRUPTED if grid.interrupted else 0

@@ -1,0 +1,92 @@
+"""Running a grid of jobs from the command line (``bench track``, ``bench sweep``): the engine options, and a
+progress bar with jobs done/total, elapsed time and ETA, and one line per failed job."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+from benchmarks import engine
+from benchmarks.report import CaseResult, Value
+from benchmarks.runner import Grid, Job, run_grid
+
+INTERRUPTED = 130
+"""Exit code of a run cancelled with Ctrl-C (128 + SIGINT), after writing what finished."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The engine options: ``--engine``, ``--jobs``, ``--address``, ``--retries``."""
+    parser.add_argument(
+        "--engine", choices=engine.ENGINES, default="local",
+        help="local: this machine's processes (default); ray: one Ray task per job part",
+    )  # fmt: skip
+    parser.add_argument(
+        "--jobs", type=int, metavar="N",
+        help="local: parallel processes (default 1); ray without --address: CPUs of the local instance "
+        "(default all)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--address", metavar="ADDR",
+        help="ray: the cluster's address (host:port, or auto for the one ray start runs here); "
+        "default a local instance",
+    )  # fmt: skip
+    parser.add_argument(
+        "--retries", type=int, default=engine.DEFAULT_RETRIES, metavar="N",
+        help=f"resubmissions of a part whose worker died (default {engine.DEFAULT_RETRIES})",
+    )  # fmt: skip
+
+
+def engine_from(args: argparse.Namespace) -> engine.Engine:
+    """The engine of the options; ``ValueError`` for bad ones."""
+    if args.jobs is not None and args.jobs < 1:
+        raise ValueError(f"--jobs must be at least 1, got {args.jobs}")
+    return engine.make(args.engine, args.jobs, args.address, args.retries)
+
+
+def meta(grid: Grid, chosen: engine.Engine) -> dict[str, Value]:
+    """The run's engine facts for the JSON ``meta``: engine, workers, retries, failed jobs, interrupted."""
+    return {
+        "engine": chosen.name,
+        "workers": chosen.workers,
+        "retries": grid.retries,
+        "failed_jobs": grid.errors,
+        "interrupted": grid.interrupted,
+    }
+
+
+def run(jobs: Sequence[Job], chosen: engine.Engine, console: Console, title: str) -> Grid:
+    """Run the grid on ``chosen`` under a progress bar; each failed job prints one line as it fails."""
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, console=console, transient=True) as progress:
+        bar = progress.add_task(title, total=len(jobs))
+
+        def done(result: CaseResult) -> None:
+            if result.error:
+                progress.console.print(
+                    f"[red]failed[/red] {result.scenario} × {result.solver}: {result.error}"
+                )
+            progress.update(bar, advance=1, description=f"{title}: {result.scenario} × {result.solver}")
+
+        grid = run_grid(jobs, chosen, done)
+    if grid.interrupted:
+        console.print(f"[yellow]interrupted:[/yellow] {len(grid.results)} of {len(jobs)} jobs finished")
+    if grid.retries:
+        console.print(f"{grid.retries} parts were resubmitted after their worker died")
+    return grid
