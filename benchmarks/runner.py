@@ -494,11 +494,13 @@ class Grid:
 
     Attributes:
         results: the finished jobs' results, in job order (a job that raised is a result with its error).
+        jobs: those jobs, parallel to ``results``.
         retries: parts resubmitted after their worker died, over every job.
         interrupted: the run was cancelled (Ctrl-C) before every job finished.
     """
 
     results: list[CaseResult]
+    jobs: list[Job]
     retries: int = 0
     interrupted: bool = False
 
@@ -537,7 +539,8 @@ def run_grid(
                         progress(finished[index])
         except KeyboardInterrupt:
             interrupted = True
-    return Grid([finished[i] for i in sorted(finished)], retries, interrupted)
+    order = sorted(finished)
+    return Grid([finished[i] for i in order], [jobs[i] for i in order], retries, interrupted)
 
 
 def _finish(job: Job, results: list[PartResult], error: str) -> CaseResult:

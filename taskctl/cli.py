@@ -21,6 +21,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 BENCH: dict[str, tuple[str, str]] = {
     "tick": ("benchmarks.tick", "time one control tick of the standard stack for every backend, and mink"),
     "track": ("benchmarks.track", "scenarios x solvers tracking benchmark on the MuJoCo Baxter"),
+    "sweep": ("benchmarks.sweep", "the tracking benchmark over a grid of stack and solver parameters"),
     "estimate": ("benchmarks.estimate", "orientation and translation accuracy on BROAD trials"),
 }
 
@@ -35,7 +36,7 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
         p.set_defaults(_module=module)
         if chosen[:1] == [name]:
             importlib.import_module(module).add_arguments(p)
-    bench = sub.add_parser("bench", help="benchmarks (tick, track, estimate)", description="benchmarks")
+    bench = sub.add_parser("bench", help="benchmarks: tick, track, sweep, estimate", description="benchmarks")
     bench_sub = bench.add_subparsers(dest="bench", metavar="BENCH")
     for name, (module, help_text) in BENCH.items():
         p = bench_sub.add_parser(name, help=help_text, description=help_text)
