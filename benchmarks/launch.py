@@ -4,7 +4,8 @@ progress bar with jobs done/total, elapsed time and ETA, and one line per failed
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
+from pathlib import Path
 
 from rich.console import Console
 from rich.progress import (
@@ -16,9 +17,10 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from benchmarks import engine
+from benchmarks import engine, scenarios
 from benchmarks.report import CaseResult, Value
 from benchmarks.runner import Grid, Job, run_grid
+from benchmarks.scenarios import ScenarioOptions
 
 INTERRUPTED = 130
 """Exit code of a run cancelled with Ctrl-C (128 + SIGINT), after writing what finished."""
@@ -44,6 +46,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--retries", type=int, default=engine.DEFAULT_RETRIES, metavar="N",
         help=f"resubmissions of a part whose worker died (default {engine.DEFAULT_RETRIES})",
     )  # fmt: skip
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """The scenario options: ``--quick``, ``--kinematic``, ``--reach-count``, ``--seed``, ``--data``."""
+    parser.add_argument("--quick", action="store_true", help="smaller variants (40 random-reach goals, …)")
+    parser.add_argument("--kinematic", action="store_true", help="kinematic simulation instead of physics")
+    parser.add_argument("--reach-count", type=int, metavar="N", help="random-reach goals (default 1000)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random-reach draws (default 0)")
+    parser.add_argument(
+        "--data", type=Path, default=scenarios.DEFAULT_DATA_DIR, metavar="DIR",
+        help="shared data folder (for the phone scenario)",
+    )  # fmt: skip
+
+
+def options_from(args: argparse.Namespace) -> ScenarioOptions:
+    """The scenario options of the arguments; ``ValueError`` for bad ones."""
+    if args.reach_count is not None and args.reach_count < 1:
+        raise ValueError(f"--reach-count must be at least 1, got {args.reach_count}")
+    return ScenarioOptions(args.quick, args.reach_count, args.seed, str(args.data))
+
+
+def reach_first(names: Iterable[str]) -> list[str]:
+    """The scenario names without repeats, ``random-reach`` (the longest jobs) first so that the workers
+    stay busy to the end."""
+    return sorted(dict.fromkeys(names), key=lambda name: name != scenarios.REACH)
 
 
 def engine_from(args: argparse.Namespace) -> engine.Engine:

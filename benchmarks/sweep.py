@@ -33,7 +33,6 @@ from rich.console import Console  # noqa: E402
 from benchmarks import launch, scenarios  # noqa: E402
 from benchmarks.report import CaseResult, Value  # noqa: E402
 from benchmarks.runner import SOLVER_PARAMS, Job, Params, solver_names  # noqa: E402
-from benchmarks.scenarios import ScenarioOptions  # noqa: E402
 from taskctl.backends import make_backend  # noqa: E402
 from tasks.standard import standard_stack  # noqa: E402
 
@@ -182,14 +181,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     launch.add_arguments(parser)
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR", help="output folder")
-    parser.add_argument("--quick", action="store_true", help="smaller scenario variants")
-    parser.add_argument("--kinematic", action="store_true", help="kinematic simulation instead of physics")
-    parser.add_argument("--reach-count", type=int, metavar="N", help="random-reach goals")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the random-reach draws (default 0)")
-    parser.add_argument(
-        "--data", type=Path, default=scenarios.DEFAULT_DATA_DIR, metavar="DIR",
-        help="shared data folder (for the phone scenario)",
-    )  # fmt: skip
+    launch.add_scenario_arguments(parser)
 
 
 def _tracking() -> list[str]:
@@ -205,10 +197,8 @@ def jobs_from(args: argparse.Namespace) -> tuple[dict[str, list[Any]], list[Job]
         others = [s for s in solvers if not s.startswith("hqp")]
         if others:
             raise ValueError(f"backend applies to the hqp solvers only, not {', '.join(others)}")
-    if args.reach_count is not None and args.reach_count < 1:
-        raise ValueError(f"--reach-count must be at least 1, got {args.reach_count}")
-    options = ScenarioOptions(args.quick, args.reach_count, args.seed, str(args.data))
-    chosen = sorted(dict.fromkeys(args.scenario or _tracking()), key=lambda name: name != scenarios.REACH)
+    options = launch.options_from(args)
+    chosen = launch.reach_first(args.scenario or _tracking())
     points = grid(params)
     jobs = [Job(s, solver, args.kinematic, options, p) for s in chosen for solver in solvers for p in points]
     return dict(params), jobs
@@ -309,31 +299,46 @@ def _pareto_plot(scenario: str, points: Sequence[Point], names: Sequence[str], o
 
 
 def summary(points: Sequence[Point], names: Sequence[str]) -> str:
-    """Per scenario and solver, the Pareto front (Markdown), where the defaults stand, and the failures."""
+    """Per scenario and solver (Markdown): the Pareto front, the points that differ from the defaults in one
+    parameter at most (each parameter's effect alone), where the defaults rank, and the failures."""
     parts = []
     for scenario, solver in dict.fromkeys((p.job.scenario, p.job.solver) for p in points):
         mine = [p for p in points if (p.job.scenario, p.job.solver) == (scenario, solver)]
         clean = [p for p in mine if p.clean]
-        lines = [f"{scenario} × {solver}: {len(mine)} points, {len(clean)} clean; Pareto front:", ""]
+        near = [p for p in mine if sum(p.value(n) != PARAMETERS[n].default for n in names) <= 1]
+        lines = [f"{scenario} × {solver}: {len(mine)} points, {len(clean)} clean", ""]
         lines += [
-            "| " + " | ".join([*names, "pos RMS [mm]", "pos max [mm]", "tick med [µs]", "default"]) + " |"
+            "Pareto front (pos RMS vs tick median, clean points):",
+            "",
+            *_table(pareto(mine), names),
+            "",
         ]
-        lines += ["|" + "|".join(["---:"] * (len(names) + 4)) + "|"]
-        for p in pareto(mine):
-            m = p.result.metrics
-            cells = [_text(p.value(n)) for n in names]
-            cells += [
-                _scaled(m, ERROR_KEY, 1e3, 3),
-                _scaled(m, "pos_err_max_m", 1e3, 2),
-                _scaled(m, TIME_KEY, 1, 0),
-            ]
-            lines.append("| " + " | ".join([*cells, "yes" if is_default(p.job.params) else ""]) + " |")
-        lines.append("")
+        if len(near) > 1:
+            lines += ["One parameter at a time around the defaults:", "", *_table(near, names), ""]
         lines.append(_defaults_line(mine, clean))
-        failed = [p for p in mine if p.result.error]
-        lines += [f"- failed {_label(p, names)}: {p.result.error}" for p in failed]
+        lines += [f"- failed {_label(p, names)}: {p.result.error}" for p in mine if p.result.error]
         parts.append("\n".join(lines))
     return "\n\n".join(parts) + "\n"
+
+
+COLUMNS = (  # header, metric key, scale to display units, decimals
+    ("pos RMS [mm]", ERROR_KEY, 1e3, 3),
+    ("pos max [mm]", "pos_err_max_m", 1e3, 2),
+    ("jerk RMS [rad/s³]", "jerk_rms_rad_s3", 1.0, 0),
+    ("tick med [µs]", TIME_KEY, 1.0, 0),
+)
+
+
+def _table(points: Sequence[Point], names: Sequence[str]) -> list[str]:
+    """Markdown rows: the parameters, ``COLUMNS``, clean or violating, default or not."""
+    header = [*names, *(c[0] for c in COLUMNS), "clean", "default"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---:"] * len(header)) + "|"]
+    for p in points:
+        cells = [_text(p.value(n)) for n in names]
+        cells += [_scaled(p.result.metrics, key, scale, digits) for _, key, scale, digits in COLUMNS]
+        cells += ["yes" if p.clean else "no", "yes" if is_default(p.job.params) else ""]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
 
 
 def _scaled(metrics: dict[str, Value], key: str, scale: float, digits: int) -> str:

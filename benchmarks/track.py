@@ -18,7 +18,6 @@ from benchmarks import launch, scenarios
 from benchmarks.plots import plot_all
 from benchmarks.report import write
 from benchmarks.runner import Job, solver_names
-from benchmarks.scenarios import ScenarioOptions
 
 DEFAULT_OUT = Path("out/bench")
 
@@ -36,23 +35,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", type=Path, metavar="PATH", help="also write the JSON results here")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR", help="report and plot folder")
     launch.add_arguments(parser)
-    parser.add_argument("--quick", action="store_true", help="smaller variants (40 random-reach goals, …)")
-    parser.add_argument("--kinematic", action="store_true", help="kinematic simulation instead of physics")
-    parser.add_argument("--reach-count", type=int, metavar="N", help="random-reach goals (default 1000)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the random-reach draws (default 0)")
-    parser.add_argument(
-        "--data", type=Path, default=scenarios.DEFAULT_DATA_DIR, metavar="DIR",
-        help="shared data folder (for the phone scenario)",
-    )  # fmt: skip
+    launch.add_scenario_arguments(parser)
 
 
 def jobs_from(args: argparse.Namespace) -> list[Job]:
     """The jobs of the selection, longest first (``random-reach``) so that the pool stays busy."""
-    if args.reach_count is not None and args.reach_count < 1:
-        raise ValueError(f"--reach-count must be at least 1, got {args.reach_count}")
-    options = ScenarioOptions(args.quick, args.reach_count, args.seed, str(args.data))
-    chosen = args.scenario or scenarios.names()
-    ordered = sorted(dict.fromkeys(chosen), key=lambda name: name != scenarios.REACH)
+    options = launch.options_from(args)
+    ordered = launch.reach_first(args.scenario or scenarios.names())
     return [
         Job(s, solver, args.kinematic, options) for s in ordered for solver in args.solver or solver_names()
     ]

@@ -99,8 +99,9 @@ def test_the_pareto_front_keeps_the_clean_undominated_points() -> None:
     assert [dict(p.job.params)["tracking_gain"] for p in front] == [4, 1, 2]
     text = sweep.summary(points, ["tracking_gain"])
     assert "6 points, 4 clean" in text and "failed tracking_gain=10: ValueError: boom" in text
+    assert "One parameter at a time" in text  # a one-parameter grid: every point is one step from the default
     assert "The defaults violate a limit or fail here." in text  # the failed point is the default
-    assert "| 4 | 0.500 | – | 80 |  |" in text
+    assert "| 4 | 0.500 | – | – | 80 | yes |  |" in text
 
 
 def test_sweep_end_to_end(tmp_path, capsys) -> None:
@@ -109,7 +110,7 @@ def test_sweep_end_to_end(tmp_path, capsys) -> None:
     argv += ["--param", "tracking_gain=5,10", "--param", "backend=daqp,proxqp"]
     assert main(argv) == 0
     stdout = capsys.readouterr().out
-    assert "retract × hqp: 4 points, 4 clean; Pareto front:" in stdout
+    assert "retract × hqp: 4 points, 4 clean" in stdout and "Pareto front" in stdout
     assert "The defaults: pos RMS" in stdout
     rows = list(csv.DictReader((out / "points.csv").open()))
     assert [(r["tracking_gain"], r["backend"], r["default"]) for r in rows] == [

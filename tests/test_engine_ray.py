@@ -5,11 +5,10 @@ ray`` writes its report."""
 from __future__ import annotations
 
 import json
-import os
-import signal
-from pathlib import Path
+import sys
 
 import pytest
+from test_engine import die_once
 
 from benchmarks.engine import LocalEngine, RayEngine
 from benchmarks.runner import Grid, Job, run_grid
@@ -36,6 +35,7 @@ def pool_grid() -> Grid:
 
 @pytest.fixture(scope="module")
 def local_ray(pool_grid: Grid):
+    ray.cloudpickle.register_pickle_by_value(sys.modules[die_once.__module__])  # a test module: by value
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield
     ray.shutdown()
@@ -73,13 +73,6 @@ def test_bench_track_on_ray_writes_the_report(local_ray, tmp_path, capsys) -> No
 
 
 def test_a_killed_ray_worker_is_resubmitted_and_counted(local_ray, tmp_path) -> None:  # last: new workers
-    def die_once(marker: str) -> str:
-        path = Path(marker)
-        if not path.exists():
-            path.write_text("died")
-            os.kill(os.getpid(), signal.SIGKILL)
-        return path.name
-
     markers = [str(tmp_path / "a"), str(tmp_path / "b")]
     outcomes = sorted(RayEngine(retries=2).imap(die_once, markers), key=lambda o: o.index)
     assert [(o.value, o.retries, o.error) for o in outcomes] == [("a", 1, ""), ("b", 1, "")]
