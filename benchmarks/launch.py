@@ -19,7 +19,7 @@ from rich.progress import (
 
 from benchmarks import engine, scenarios
 from benchmarks.report import CaseResult, Value
-from benchmarks.runner import Grid, Job, run_grid
+from benchmarks.runner import Grid, Job, run_grid, solver_names
 from benchmarks.scenarios import ScenarioOptions
 
 INTERRUPTED = 130
@@ -45,6 +45,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--retries", type=int, default=engine.DEFAULT_RETRIES, metavar="N",
         help=f"resubmissions of a part whose worker died (default {engine.DEFAULT_RETRIES})",
+    )  # fmt: skip
+
+
+def add_selection_arguments(
+    parser: argparse.ArgumentParser, scenarios_by_default: str, solvers_by_default: str
+) -> None:
+    """``--scenario NAME`` and ``--solver NAME`` (repeatable), whose defaults the help describes."""
+    parser.add_argument(
+        "--scenario", action="append", choices=scenarios.names(), metavar="NAME",
+        help=f"scenario to run (repeatable; default {scenarios_by_default})",
+    )  # fmt: skip
+    parser.add_argument(
+        "--solver", action="append", choices=solver_names(), metavar="NAME",
+        help=f"solver to run (repeatable; default {solvers_by_default})",
     )  # fmt: skip
 
 

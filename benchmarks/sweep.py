@@ -32,7 +32,7 @@ from rich.console import Console  # noqa: E402
 
 from benchmarks import launch, scenarios  # noqa: E402
 from benchmarks.report import CaseResult, Value  # noqa: E402
-from benchmarks.runner import SOLVER_PARAMS, Job, Params, solver_names  # noqa: E402
+from benchmarks.runner import SOLVER_PARAMS, Job, Params  # noqa: E402
 from taskctl.backends import make_backend  # noqa: E402
 from tasks.standard import standard_stack  # noqa: E402
 
@@ -171,14 +171,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--param", action="append", default=[], metavar="NAME=V1,V2,...",
         help=f"a swept parameter and its values (repeatable; the grid is every combination). {described}",
     )  # fmt: skip
-    parser.add_argument(
-        "--scenario", action="append", choices=scenarios.names(), metavar="NAME",
-        help=f"scenario (repeatable; default every tracking scenario: {', '.join(_tracking())})",
-    )  # fmt: skip
-    parser.add_argument(
-        "--solver", action="append", choices=solver_names(), metavar="NAME",
-        help="solver (repeatable; default hqp)",
-    )  # fmt: skip
+    launch.add_selection_arguments(parser, f"every tracking scenario: {', '.join(_tracking())}", "hqp")
     launch.add_arguments(parser)
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR", help="output folder")
     launch.add_scenario_arguments(parser)

@@ -24,14 +24,9 @@ DEFAULT_OUT = Path("out/bench")
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The command's options."""
-    parser.add_argument(
-        "--scenario", action="append", choices=scenarios.names(), metavar="NAME",
-        help=f"scenario to run (repeatable; default all: {', '.join(scenarios.names())})",
-    )  # fmt: skip
-    parser.add_argument(
-        "--solver", action="append", choices=solver_names(), metavar="NAME",
-        help=f"solver to run (repeatable; default all: {', '.join(solver_names())})",
-    )  # fmt: skip
+    launch.add_selection_arguments(
+        parser, f"all: {', '.join(scenarios.names())}", f"all: {', '.join(solver_names())}"
+    )
     parser.add_argument("--json", type=Path, metavar="PATH", help="also write the JSON results here")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR", help="report and plot folder")
     launch.add_arguments(parser)
