@@ -26,6 +26,8 @@ class RobotModel:
         v_max: joint speed limits [rad/s] (positive), in joint order (a read-only copy).
         end_effectors: names of the end-effector frames of this model.
         name: a label for reports.
+        collision_model: the robot's collision geometry (a ``pinocchio.GeometryModel`` built for ``model``,
+            its ``collisionPairs`` the pairs worth checking), or None; read by collision-avoidance tasks.
     """
 
     def __init__(
@@ -36,6 +38,7 @@ class RobotModel:
         v_max: Sequence[float],
         end_effectors: Sequence[str],
         name: str = "robot",
+        collision_model: pin.GeometryModel | None = None,
     ) -> None:
         if model.nq != model.nv:
             raise ValueError(f"only revolute/prismatic joints are supported (nq={model.nq}, nv={model.nv})")
@@ -57,6 +60,9 @@ class RobotModel:
             raise ValueError("v_max must be positive for every joint")
         self._frame_ids: dict[str, int] = {}
         self.end_effectors: tuple[str, ...] = tuple(end_effectors)
+        self.collision_model = collision_model
+        if collision_model is not None:
+            _check_geometry(model, collision_model)
         for frame in self.end_effectors:
             self.frame_id(frame)
         self._q = np.full(n, np.nan)
@@ -144,3 +150,14 @@ def _vector(values: Sequence[float], n: int, label: str) -> np.ndarray:
         raise ValueError(f"{label} must be a finite vector of length {n}, got {arr!r}")
     arr.flags.writeable = False
     return arr
+
+
+def _check_geometry(model: pin.Model, geometry: pin.GeometryModel) -> None:
+    """``ValueError`` unless every geometry object hangs on a joint and frame of ``model``."""
+    for obj in geometry.geometryObjects:
+        if obj.parentJoint >= model.njoints or obj.parentFrame >= model.nframes:
+            raise ValueError(
+                f"collision geometry {obj.name!r} is not attached to a joint and frame of the model"
+            )
+        if model.frames[obj.parentFrame].parentJoint != obj.parentJoint:
+            raise ValueError(f"collision geometry {obj.name!r}: its frame does not move with its joint")

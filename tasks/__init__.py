@@ -1,5 +1,6 @@
 """Task objects: safety, tracking and optimization tasks for taskctl stacks."""
 
+from tasks.collision import SelfCollisionAvoidance
 from tasks.optimization import MinJointVelocity, Posture
 from tasks.safety import JointLimitTask, JointPositionLimits, JointVelocityLimits, approach_bounds
 from tasks.standard import standard_stack
@@ -14,6 +15,7 @@ __all__ = [
     "JointVelocityLimits",
     "MinJointVelocity",
     "Posture",
+    "SelfCollisionAvoidance",
     "approach_bounds",
     "standard_stack",
 ]

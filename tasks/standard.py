@@ -8,6 +8,8 @@ import numpy as np
 
 from taskctl.model import RobotModel
 from taskctl.stack import Stack
+from taskctl.task import Task
+from tasks.collision import SelfCollisionAvoidance
 from tasks.optimization import MinJointVelocity, Posture
 from tasks.safety import JointLimitTask, JointPositionLimits, JointVelocityLimits
 from tasks.tracking import FramePose
@@ -26,8 +28,10 @@ def standard_stack(
     damping: float | Sequence[float] = 2e-5,
     singular_damping: float | Sequence[float] = 2e-4,
     singular_threshold: float = 0.02,
+    collision: bool | None = None,
 ) -> Stack:
-    """Hard position and velocity limits; level 0 ``JointLimitTask``; level 1 ``FramePose`` of each frame;
+    """Hard position and velocity limits; level 0 ``JointLimitTask`` (and ``SelfCollisionAvoidance``, see
+    ``collision``); level 1 ``FramePose`` of each frame;
     level 2 ``Posture`` (toward ``q_posture``, default ``model.neutral()``) + ``MinJointVelocity``.
 
     The tracking tasks are named ``FramePose[<frame>]`` and have no target yet: set one with
@@ -46,15 +50,21 @@ def standard_stack(
             the HQP robust through the stretched-elbow singularity (with a uniform 1e-6 the ``singularity``
             benchmark ended 84 mm off; with these, 3.9 mm) without biasing the tracking where the arm is
             far from it (a uniform 2e-4, as robust, gave 0.39 mm RMS on ``retract``; these 0.31 mm).
+        collision: add :class:`~tasks.SelfCollisionAvoidance` (default distances, the model's collision
+            pairs) to level 0, so that tracking gives way before the robot hits itself. None (default): when
+            the model has a ``collision_model``.
     """
     frames = (frame,) if isinstance(frame, str) else tuple(frame)
     for name in frames:
         model.frame_id(name)
     q_pref = model.neutral() if q_posture is None else np.asarray(q_posture, dtype=float)
+    safety: list[Task] = [JointLimitTask(margin=margin, gain=limit_gain)]
+    if collision or (collision is None and model.collision_model is not None):
+        safety.append(SelfCollisionAvoidance(model))
     return Stack(
         limits=[JointPositionLimits(gain=limit_gain), JointVelocityLimits()],
         levels=[
-            [JointLimitTask(margin=margin, gain=limit_gain)],
+            safety,
             [FramePose(name, gain=tracking_gain) for name in frames],
             [Posture(q_pref, gain=posture_gain), (MinJointVelocity(), min_velocity_weight)],
         ],

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from robots import baxter
-from taskctl import HQP, State
+from taskctl import HQP, RobotModel, Stack, State
 from tasks import (
     FramePose,
     JointLimitTask,
@@ -14,6 +14,7 @@ from tasks import (
     JointVelocityLimits,
     MinJointVelocity,
     Posture,
+    SelfCollisionAvoidance,
     standard_stack,
 )
 
@@ -24,12 +25,23 @@ def test_layout() -> None:
     stack = standard_stack(ARM)
     assert [type(limit) for limit in stack.limits] == [JointPositionLimits, JointVelocityLimits]
     assert [[type(task) for task, _ in level.tasks] for level in stack.levels] == [
-        [JointLimitTask],
+        [JointLimitTask, SelfCollisionAvoidance],
         [FramePose],
         [Posture, MinJointVelocity],
     ]
     assert stack.task("FramePose[left_gripper]").frame == "left_gripper"
     np.testing.assert_array_equal(stack.task("Posture").q_pref, ARM.neutral())
+
+
+def test_collision_avoidance_is_on_when_the_model_has_collision_geometry() -> None:
+    def safety(stack: Stack) -> list[type]:
+        return [type(task) for task, _ in stack.levels[0].tasks]
+
+    assert safety(standard_stack(ARM, collision=False)) == [JointLimitTask]
+    bare = RobotModel(ARM.model, ARM.q_min, ARM.q_max, ARM.v_max, ["left_gripper"])
+    assert safety(standard_stack(bare)) == [JointLimitTask]
+    with pytest.raises(ValueError, match="collision_model"):
+        standard_stack(bare, collision=True)
 
 
 def test_two_arms_track_both_grippers_at_one_level() -> None:

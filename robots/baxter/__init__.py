@@ -13,6 +13,8 @@ if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
 
 import tempfile
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator
+from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
 
@@ -20,7 +22,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from robots.baxter import dh
+from robots.baxter import collision, dh
 from robots.baxter.limits import ARM_JOINTS, LIMIT_SETS, JointLimit, limit_set, limit_vectors
 from robots.baxter.mujoco_map import JointMap
 from taskctl.model import RobotModel
@@ -64,6 +66,13 @@ def _full_model() -> pin.Model:
     whose BODY frame Pinocchio places correctly. The root body (torso) sits at the world origin, so 4.1's
     neglect of a jointless root body's placement (stack-of-tasks/pinocchio#2782) does not matter here.
     """
+    with _without_sites() as path:
+        return pin.buildModelFromMJCF(path)
+
+
+@contextmanager
+def _without_sites() -> Iterator[str]:
+    """The path of a temporary copy of :data:`MJCF_PATH` without its sites (see :func:`_full_model`)."""
     tree = ET.parse(MJCF_PATH)
     for parent in tree.iter():
         for site in parent.findall("site"):
@@ -71,7 +80,15 @@ def _full_model() -> pin.Model:
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / MJCF_PATH.name
         tree.write(path)
-        return pin.buildModelFromMJCF(str(path))
+        yield str(path)
+
+
+@lru_cache(maxsize=len(ARMS))
+def _collision_model(arm: str) -> pin.GeometryModel:
+    """The MJCF's collision geometry on :func:`_arm_model`, with the pairs of :func:`self_collision_pairs`
+    of the moving arms (shared: callers copy it)."""
+    with _without_sites() as path:
+        return collision.geometry_model(_arm_model(arm), path, collision.self_collision_pairs(arm_sides(arm)))
 
 
 @lru_cache(maxsize=len(ARMS))
@@ -88,7 +105,8 @@ def load(arm: str = "left", limits: str = "urdf") -> RobotModel:
 
     The other joints are locked at 0. Joint order: left s0…w2, then right s0…w2. End effectors
     ``left_gripper`` and/or ``right_gripper``. ``limits`` names a set of :data:`LIMIT_SETS`
-    ("urdf" or "sofar").
+    ("urdf" or "sofar"). Its ``collision_model`` is the MJCF's geometry with the self-collision pairs of the
+    moving arms (:func:`robots.baxter.collision.self_collision_pairs`).
     """
     sides = arm_sides(arm)
     model = pin.Model(_arm_model(arm))
@@ -103,6 +121,7 @@ def load(arm: str = "left", limits: str = "urdf") -> RobotModel:
         v_max,
         end_effectors=tuple(f"{side}_gripper" for side in sides),
         name=f"baxter_{arm}_{limits}",
+        collision_model=pin.GeometryModel(_collision_model(arm)),
     )
 
 
@@ -126,6 +145,7 @@ __all__ = [
     "JointLimit",
     "JointMap",
     "arm_sides",
+    "collision",
     "dh",
     "joint_names",
     "limit_set",

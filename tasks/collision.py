@@ -1,0 +1,286 @@
+"""Self-collision avoidance: velocity dampers on the distances between pairs of collision geometries.
+
+Distances, witness points and normals come from coal (hpp-fcl) through Pinocchio's ``GeometryModel`` (the
+robot model's ``collision_model``): coal is Pinocchio's own dependency, so the task needs nothing beyond the
+core's Pinocchio model and stays in sync with its kinematics. Points and normals are in the base (world) frame
+[m]; the rows are on the joint velocity ``qdot`` [rad/s] and bound the rate of change of a distance [m/s].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from itertools import product
+
+import numpy as np
+import pinocchio as pin
+from numba import njit
+
+from taskctl.model import RobotModel
+from taskctl.task import Rows, State, Task
+
+
+@dataclass(eq=False)
+class SelfCollisionAvoidance(Task):
+    """Keep pairs of collision geometries at least ``security_distance`` apart (an inequality task).
+
+    For a pair at distance ``d`` with witness points ``p_a``, ``p_b`` and unit normal ``n`` (from ``p_b`` to
+    ``p_a``, so that ``ḋ = nᵀ(ṗ_a − ṗ_b)``), one row while ``d < d_i``::
+
+        nᵀ (J_a(p_a) − J_b(p_b)) qdot ≥ −ξ (d − d_s)/(d_i − d_s)
+
+    (the velocity damper: approach at ``ξ`` [m/s] at the influence distance ``d_i``, slowing to 0 at the
+    security distance ``d_s``, and separation at up to ``ξ·(d_s − d)/(d_i − d_s)`` below it). Rows: one per
+    pair closer than ``d_i``, nearest first (none when every pair is farther); ``upper`` is +inf.
+    ``activation`` is the raised cosine of ``(d_i − d)/(d_i − d_s)``: 0 at ``d_i``, 1 at ``d_s`` and below, so
+    a solver that blends rows by activation (iCAT) takes them in without a jump. ``reference`` is
+    ``max(lower, 0)``: 0 in the influence band (stop approaching), the push-back rate below ``d_s``.
+
+    A broad phase skips pairs whose bounding spheres (of each shape's local AABB) are ``d_i`` or more apart;
+    the others go to coal's exact distance (negative: penetration depth). A non-finite distance or witness
+    point is a ``ValueError`` from :meth:`rows`, i.e. a failed solve.
+
+    Args:
+        model: the robot; its ``collision_model`` supplies the geometry (and, with ``pairs=None``, the pairs:
+            its ``collisionPairs``). The task serves this model only.
+        pairs: pairs of names, each a geometry object's name or a frame (link) name standing for every
+            geometry attached to it; a pair expands to every geometry pair of its two sides. Pairs whose
+            geometries move with the same joint (their distance cannot change) are dropped.
+        security_distance: ``d_s`` [m], ≥ 0.
+        influence_distance: ``d_i`` [m], above ``d_s``.
+        approach_speed: ``ξ`` [m/s], positive.
+
+    Raises:
+        ValueError: on bad distances, a model without collision geometry, or no pair left;
+        KeyError: on a name that is neither a geometry nor a frame with geometry.
+    """
+
+    model: RobotModel
+    pairs: Sequence[tuple[str, str]] | None = None
+    security_distance: float = 0.01
+    influence_distance: float = 0.05
+    approach_speed: float = 0.4
+    _geometry: pin.GeometryModel = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        d_s, d_i, xi = self.security_distance, self.influence_distance, self.approach_speed
+        if not (np.isfinite(d_s) and np.isfinite(d_i) and 0.0 <= d_s < d_i):
+            raise ValueError(f"need 0 <= security_distance < influence_distance, got {d_s}, {d_i}")
+        if not (np.isfinite(xi) and xi > 0.0):
+            raise ValueError(f"approach_speed must be positive and finite, got {xi}")
+        source = self.model.collision_model
+        if source is None:
+            raise ValueError(f"{self.model.name} has no collision_model")
+        index = _pair_indices(self.model.model, source, self.pairs)
+        if not index:
+            raise ValueError(f"no pair of {self.name} can move relative to each other in {self.model.name}")
+        self._geometry = pin.GeometryModel()
+        for obj in source.geometryObjects:
+            self._geometry.addGeometryObject(obj)
+        for a, b in index:
+            self._geometry.addCollisionPair(pin.CollisionPair(a, b))
+        self._data = pin.GeometryData(self._geometry)
+        laid_out = np.array([(p.first, p.second) for p in self._geometry.collisionPairs])
+        self._spheres = _Spheres(self.model.model, self._geometry, laid_out)
+
+    @property
+    def pair_names(self) -> tuple[tuple[str, str], ...]:
+        """The geometry pairs checked, by geometry object name."""
+        objects = self._geometry.geometryObjects
+        return tuple((objects[p.first].name, objects[p.second].name) for p in self._geometry.collisionPairs)
+
+    def rows(self, state: State) -> Rows:
+        """One velocity-damper row per pair closer than ``d_i`` (see the class docstring)."""
+        near, d, normal, p_a, p_b = self._near(state, self.influence_distance)
+        d_s, d_i = self.security_distance, self.influence_distance
+        lower = (d - d_s) * (-self.approach_speed / (d_i - d_s))
+        A = self._rows_matrix(near, normal, p_a, p_b)
+        depth = np.clip((d_i - d) / (d_i - d_s), 0.0, 1.0)
+        activation = 0.5 - 0.5 * np.cos(np.pi * depth)
+        upper = np.full(near.size, np.inf)
+        return Rows(A, lower, upper, activation, np.maximum(lower, 0.0), jacobian=A)
+
+    def distances(
+        self, state: State, below: float = np.inf
+    ) -> tuple[tuple[tuple[str, str], ...], np.ndarray]:
+        """The pairs (by geometry name) whose distance is below ``below`` [m], and those distances [m],
+        nearest first (``below=inf``: every pair). Raises ``ValueError`` like :meth:`rows`."""
+        near, d, *_ = self._near(state, below)
+        names = self.pair_names
+        return tuple(names[k] for k in near), d
+
+    def _near(self, state: State, below: float) -> tuple[np.ndarray, ...]:
+        """Pairs closer than ``below`` (indices, nearest first), their distances (k,), coal normals from a to
+        b (k×3) and witness points on a and b (k×3 each), at ``state``."""
+        model = state.model
+        if model is not self.model:
+            raise ValueError(f"{self.name} serves {self.model.name}, not the model of this state")
+        model.update(state.q)
+        try:
+            candidates = self._spheres.candidates(model.data, below)
+        except ValueError as exc:
+            raise ValueError(f"{self.name}: {exc}") from None
+        pin.updateGeometryPlacements(model.model, model.data, self._geometry, self._data)
+        k = candidates.size
+        d, normal, p_a, p_b = np.empty(k), np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
+        for i, pair in enumerate(candidates):
+            result = pin.computeDistance(self._geometry, self._data, int(pair))
+            d[i] = result.min_distance
+            normal[i], p_a[i], p_b[i] = result.normal, result.getNearestPoint1(), result.getNearestPoint2()
+        if not (np.isfinite(d).all() and np.isfinite(p_a).all() and np.isfinite(p_b).all()):
+            bad = candidates[~np.isfinite(d + p_a.sum(axis=1) + p_b.sum(axis=1))]
+            raise ValueError(
+                f"{self.name}: non-finite distance for pairs {[self.pair_names[j] for j in bad]}"
+            )
+        order = np.argsort(d)
+        order = order[d[order] < below]
+        return candidates[order], d[order], normal[order], p_a[order], p_b[order]
+
+    def _rows_matrix(
+        self, near: np.ndarray, normal: np.ndarray, p_a: np.ndarray, p_b: np.ndarray
+    ) -> np.ndarray:
+        """``A`` (k×n): ``nᵀ(J_a(p_a) − J_b(p_b))`` with ``n = −normal`` (see :func:`_damper_matrix`)."""
+        spheres = self._spheres
+        A = np.empty((near.size, self.model.nq))
+        joints = spheres.pair_joints[near]
+        J = self.model.data.J.reshape(6, -1)  # (a 1-joint model's is given as a vector)
+        _damper_matrix(J, normal, p_a, p_b, joints, spheres.support, A)
+        return A
+
+
+class _Spheres:
+    """The broad phase: a bounding sphere per geometry (of its local AABB), centres in its joint's frame."""
+
+    def __init__(self, model: pin.Model, geometry: pin.GeometryModel, pairs: np.ndarray) -> None:
+        objects = geometry.geometryObjects
+        joints = np.array([obj.parentJoint for obj in objects])
+        centres, radii = [], []
+        for obj in objects:
+            shape = obj.geometry
+            shape.computeLocalAABB()
+            centres.append(obj.placement.act(np.asarray(shape.aabb_center, dtype=float)))
+            radii.append(shape.aabb_radius)
+        self._joints = np.unique(joints[joints > 0])
+        """The moving joints (Pinocchio ids) that carry geometry; slot 0 of the placements is the base."""
+        self._slot = np.searchsorted(self._joints, joints) + 1
+        self._slot[joints == 0] = 0
+        self._local = np.array(centres)
+        self._radius_sum = np.array(radii)[pairs].sum(axis=1)
+        self._pairs = pairs
+        self.pair_joints = joints[pairs]
+        """Per pair, the Pinocchio ids of the joints moving geometries a and b."""
+        self.support = np.zeros((model.njoints, model.nv))
+        """Per joint, 1 in the velocity columns of the joints that move it (its support), else 0."""
+        for j in range(1, model.njoints):
+            for k in model.supports[j].tolist()[1:]:
+                self.support[j, model.joints[k].idx_v] = 1.0
+        self._placements = np.zeros((self._joints.size + 1, 3, 4))
+        self._placements[0, :, :3] = np.eye(3)
+        self._found = np.empty(pairs.shape[0], dtype=np.int64)
+
+    def candidates(self, data: pin.Data, below: float) -> np.ndarray:
+        """Indices of the pairs whose spheres are less than ``below`` apart [m] (placements from ``data``)."""
+        placements, oMi = self._placements, data.oMi
+        for i, joint in enumerate(self._joints.tolist(), start=1):
+            placements[i] = oMi[joint].homogeneous[:3]
+        count = _broad_phase(
+            placements, self._slot, self._local, self._pairs, self._radius_sum, below, self._found
+        )
+        if count < 0:
+            raise ValueError("non-finite geometry placements or sizes")
+        return self._found[:count].copy()
+
+
+@njit(cache=True)
+def _broad_phase(
+    placements: np.ndarray,
+    slot: np.ndarray,
+    local: np.ndarray,
+    pairs: np.ndarray,
+    radius_sum: np.ndarray,
+    below: float,
+    found: np.ndarray,
+) -> int:
+    """Writes into ``found`` the pairs whose bounding spheres are less than ``below`` apart; returns their
+    count, or -1 on a non-finite gap (compiled: it runs at every tick over every pair)."""
+    world = np.empty((slot.shape[0], 3))
+    for g in range(slot.shape[0]):
+        H = placements[slot[g]]
+        for r in range(3):
+            world[g, r] = H[r, 0] * local[g, 0] + H[r, 1] * local[g, 1] + H[r, 2] * local[g, 2] + H[r, 3]
+    count = 0
+    for k in range(pairs.shape[0]):
+        a, b = pairs[k, 0], pairs[k, 1]
+        dx, dy, dz = world[a, 0] - world[b, 0], world[a, 1] - world[b, 1], world[a, 2] - world[b, 2]
+        gap = np.sqrt(dx * dx + dy * dy + dz * dz) - radius_sum[k]
+        if not np.isfinite(gap):
+            return -1
+        if gap < below:
+            found[count] = k
+            count += 1
+    return count
+
+
+@njit(cache=True)
+def _damper_matrix(
+    J: np.ndarray,
+    normal: np.ndarray,
+    p_a: np.ndarray,
+    p_b: np.ndarray,
+    joints: np.ndarray,
+    support: np.ndarray,
+    A: np.ndarray,
+) -> None:
+    """Row i of ``A``: ``normalᵢᵀ(J_b(p_b) − J_a(p_a))``, where ``J`` (6×n, ``[linear; angular]``) is the
+    world-frame (spatial, at the world origin) Jacobian of ``computeJointJacobians``: the velocity of a point
+    ``p`` moved by joint j is ``[I, −[p]ₓ]·J·qdot`` over the columns of j's support, so that
+    ``normalᵀ[I, −[p]ₓ] = [normal; p × normal]ᵀ`` (compiled: it runs at every tick)."""
+    w = np.empty((2, 6))
+    for i in range(A.shape[0]):
+        n = normal[i]
+        for side, p in ((0, p_a[i]), (1, p_b[i])):
+            w[side, 0], w[side, 1], w[side, 2] = n[0], n[1], n[2]
+            w[side, 3] = p[1] * n[2] - p[2] * n[1]
+            w[side, 4] = p[2] * n[0] - p[0] * n[2]
+            w[side, 5] = p[0] * n[1] - p[1] * n[0]
+        for c in range(A.shape[1]):
+            v_a = v_b = 0.0
+            for r in range(6):
+                v_a += w[0, r] * J[r, c]
+                v_b += w[1, r] * J[r, c]
+            A[i, c] = v_b * support[joints[i, 1], c] - v_a * support[joints[i, 0], c]
+
+
+def _pair_indices(
+    model: pin.Model, geometry: pin.GeometryModel, pairs: Sequence[tuple[str, str]] | None
+) -> list[tuple[int, int]]:
+    """Geometry index pairs of ``pairs`` (names of geometries or frames; None: the geometry's own pairs),
+    without pairs moved by one joint and without repeats, in order."""
+    objects = geometry.geometryObjects
+    if pairs is None:
+        found = [(p.first, p.second) for p in geometry.collisionPairs]
+    else:
+        by_name = {obj.name: [i] for i, obj in enumerate(objects)}
+        by_frame: dict[str, list[int]] = {}
+        for i, obj in enumerate(objects):
+            by_frame.setdefault(model.frames[obj.parentFrame].name, []).append(i)
+        found = []
+        for pair in pairs:
+            if len(pair) != 2:
+                raise ValueError(f"a collision pair names two geometries or links, got {pair!r}")
+            sides = [_named(name, by_name, by_frame) for name in pair]
+            found += list(product(*sides))
+    moved = [(a, b) for a, b in found if a != b and objects[a].parentJoint != objects[b].parentJoint]
+    return list(dict.fromkeys(tuple(sorted(p)) for p in moved))
+
+
+def _named(name: str, by_name: dict[str, list[int]], by_frame: dict[str, list[int]]) -> list[int]:
+    if name in by_name:
+        return by_name[name]
+    if name in by_frame:
+        return by_frame[name]
+    raise KeyError(
+        f"collision pair names {name!r}, neither a collision geometry nor a link with geometry; "
+        f"links: {sorted(by_frame)}"
+    )

@@ -1,0 +1,280 @@
+"""Self-collision avoidance (tasks.collision): distances against MuJoCo and analytic spheres, rows against
+finite differences, bad input, and the HQP keeping a gripper out of the torso."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from robots import baxter
+from taskctl import RobotModel, Stack, State, Status
+from taskctl.hqp import HQP
+from tasks import JointVelocityLimits, Posture, SelfCollisionAvoidance
+
+LEFT = baxter.load("left")
+BOTH = baxter.load("both")
+MJ = baxter.mujoco_model(scene=False)
+
+
+def state(model: RobotModel, q: np.ndarray) -> State:
+    model.update(q)
+    return State(model, q, np.zeros(model.nq), 0.01)
+
+
+def random_q(model: RobotModel, seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(model.q_min, model.q_max)
+
+
+def mujoco_geom(name: str) -> int:
+    """The MuJoCo geom of a Pinocchio MJCF geometry ``<body>Geom_<k>`` (the body's k-th geom)."""
+    body, k = name.rsplit("Geom_", 1)
+    return int(MJ.body_geomadr[MJ.body(body).id]) + int(k)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_distances_match_mujoco(seed: int) -> None:
+    """coal's distance of every pair within 0.3 m equals MuJoCo's ``mj_geomDistance`` on the MJCF's geoms
+    (boxes, cylinders, a sphere; negative when they penetrate)."""
+    model = BOTH
+    q = random_q(model, seed)
+    task = SelfCollisionAvoidance(model)
+    names, d = task.distances(state(model, q), below=0.3)
+    data = mujoco.MjData(MJ)
+    baxter.JointMap(MJ, model.joint_names).set_qpos(data, q)
+    mujoco.mj_kinematics(MJ, data)
+    assert len(names) > 10
+    expected = [mujoco.mj_geomDistance(MJ, data, mujoco_geom(a), mujoco_geom(b), 1.0, None) for a, b in names]
+    np.testing.assert_allclose(d, expected, atol=2e-4)
+    assert np.all(np.diff(d) >= 0)  # nearest first
+
+
+def test_broad_phase_keeps_every_near_pair() -> None:
+    """The pairs the broad phase keeps below 5 cm are exactly those whose exact distance is below 5 cm."""
+    task = SelfCollisionAvoidance(BOTH)
+    for seed in range(20):
+        s = state(BOTH, random_q(BOTH, seed))
+        near, d_near = task.distances(s, below=0.05)
+        names, d = task.distances(s)
+        assert set(near) == {n for n, x in zip(names, d, strict=True) if x < 0.05}
+
+
+def witness_velocity_rows(task: SelfCollisionAvoidance, q: np.ndarray, v: np.ndarray, eps: float = 1e-6):
+    """Per near pair, the task's ``A·v`` and ``normalᵀ(ṗ_b − ṗ_a)`` with the witness points moved rigidly with
+    their bodies (central differences of the joint placements), from one distance query (witness points on
+    parallel faces are not unique: coal's warm-started GJK may pick others on the next query)."""
+    model = task.model
+    s = state(model, q)
+    near, _, normal, p_a, p_b = task._near(s, task.influence_distance)
+    objects = task._geometry.geometryObjects
+    pairs = task._geometry.collisionPairs
+
+    def placements(at: np.ndarray) -> list[np.ndarray]:
+        model.update(at)
+        return [model.data.oMi[j].homogeneous.copy() for j in range(model.model.njoints)]
+
+    plus, minus, here = placements(q + eps * v), placements(q - eps * v), placements(q)
+    rates = []
+    for i, k in enumerate(near):
+        pair = pairs[int(k)]
+        velocity = []
+        for joint, p in (
+            (objects[pair.first].parentJoint, p_a[i]),
+            (objects[pair.second].parentJoint, p_b[i]),
+        ):
+            local = np.linalg.solve(here[joint], np.append(p, 1.0))
+            velocity.append((plus[joint] - minus[joint])[:3] @ local / (2 * eps))
+        rates.append(normal[i] @ (velocity[1] - velocity[0]))
+    return task._rows_matrix(near, normal, p_a, p_b) @ v, np.array(rates)
+
+
+@pytest.mark.parametrize("model", [LEFT, BOTH], ids=["left", "both"])
+def test_rows_are_the_witness_point_velocity_along_the_normal(model: RobotModel) -> None:
+    task = SelfCollisionAvoidance(model, influence_distance=0.3)
+    rng = np.random.default_rng(3)
+    checked = 0
+    for seed in range(8):
+        q, v = random_q(model, seed), rng.normal(size=model.nq)
+        predicted, rates = witness_velocity_rows(task, q, v)
+        np.testing.assert_allclose(predicted, rates, atol=1e-7)
+        checked += rates.size
+    assert checked > 20
+
+
+def test_rows_predict_the_change_of_the_distance() -> None:
+    """``A·v`` is the derivative of the separated pairs' distances along v (central differences; coal's
+    distances are exact to about 1e-6 m, hence the step and the tolerance)."""
+    model = LEFT
+    task = SelfCollisionAvoidance(model, influence_distance=0.3)
+    rng = np.random.default_rng(5)
+    for seed in range(10):
+        q, v = random_q(model, seed), rng.normal(size=model.nq)
+        v /= np.linalg.norm(v)
+        s = state(model, q)
+        names, d = task.distances(s, below=0.3)
+        rate = task.rows(s).A @ v
+        eps = 1e-3
+        after = [
+            dict(zip(*task.distances(state(model, q + sign * eps * v)), strict=True)) for sign in (1, -1)
+        ]
+        model.update(q)
+        for name, x, r in zip(names, d, rate, strict=True):
+            if x > 0.005:  # (separated: the distance is smooth there)
+                assert (after[0][name] - after[1][name]) / (2 * eps) == pytest.approx(r, abs=0.01)
+
+
+def sphere_model(radius: float = 0.05, arm: float = 0.5) -> RobotModel:
+    """One revolute joint about z carrying a sphere at ``arm`` on its x axis; a fixed sphere (0.1 m) at
+    (0.5, 0.4, 0)."""
+    model = pin.Model()
+    joint = model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "spin")
+    model.addBodyFrame("link", joint, pin.SE3.Identity(), 0)
+    geometry = pin.GeometryModel()
+    moving = pin.SE3(np.eye(3), np.array([arm, 0.0, 0.0]))
+    fixed = pin.SE3(np.eye(3), np.array([0.5, 0.4, 0.0]))
+    link = model.getFrameId("link")
+    geometry.addGeometryObject(pin.GeometryObject("ball", link, joint, moving, pin.coal.Sphere(radius)))
+    geometry.addGeometryObject(pin.GeometryObject("post", 0, 0, fixed, pin.coal.Sphere(0.1)))
+    geometry.addCollisionPair(pin.CollisionPair(0, 1))
+    return RobotModel(model, [-np.pi], [np.pi], [1.0], ["link"], "spinner", collision_model=geometry)
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.3, 0.7, 1.2])
+def test_sphere_pair_matches_the_analytic_distance_and_rate(theta: float) -> None:
+    model = sphere_model()
+    task = SelfCollisionAvoidance(model, influence_distance=1.0, security_distance=0.05, approach_speed=0.2)
+    q = np.array([theta])
+    centre = 0.5 * np.array([np.cos(theta), np.sin(theta)])
+    gap = centre - np.array([0.5, 0.4])
+    d = np.linalg.norm(gap) - 0.15
+    rate = gap @ (0.5 * np.array([-np.sin(theta), np.cos(theta)])) / np.linalg.norm(gap)
+    rows = task.rows(state(model, q))
+    assert rows.m == 1
+    assert task.distances(state(model, q))[1][0] == pytest.approx(d, abs=1e-9)
+    assert rows.A[0, 0] == pytest.approx(rate, abs=1e-9)
+    assert rows.lower[0] == pytest.approx(-0.2 * (d - 0.05) / (1.0 - 0.05), abs=1e-9)
+    assert rows.upper[0] == np.inf
+
+
+def test_rows_only_inside_the_influence_distance_with_a_rising_activation() -> None:
+    model = sphere_model()
+    task = SelfCollisionAvoidance(model, security_distance=0.02, influence_distance=0.1, approach_speed=0.3)
+    # Distance as a function of theta (sphere gap): sweep from far to penetrating.
+    seen = []
+    for theta in np.linspace(0.0, 0.9, 200):
+        s = state(model, np.array([theta]))
+        rows = task.rows(s)
+        _, d = task.distances(s)
+        if d[0] >= 0.1:
+            assert rows.m == 0 and rows.A.shape == (0, 1)
+            continue
+        assert rows.m == 1
+        depth = (0.1 - d[0]) / 0.08
+        expected = 0.5 - 0.5 * np.cos(np.pi * min(depth, 1.0))
+        assert rows.activation[0] == pytest.approx(expected)
+        assert rows.reference[0] == pytest.approx(max(rows.lower[0], 0.0))
+        seen.append((d[0], rows.activation[0], rows.lower[0]))
+    d, activation, lower = np.array(seen).T
+    assert d.min() < 0.0 < 0.1 - d.max() < 0.01  # the sweep entered at d_i and went through the post
+    assert activation[0] < 0.01 and activation.max() == 1.0  # from ≈0 on entering to 1 below d_s
+    assert lower[0] == pytest.approx(-0.3, abs=0.01) and lower.max() > 0.0  # pushed apart below d_s
+    by_distance = np.argsort(d)
+    assert np.all(np.diff(activation[by_distance]) <= 0) and np.all(np.diff(lower[by_distance]) < 0)
+
+
+def test_default_pairs_are_the_models_collision_pairs() -> None:
+    names = {(a.split("Geom_")[0], b.split("Geom_")[0]) for a, b in SelfCollisionAvoidance(BOTH).pair_names}
+    bodies = {frozenset(p) for p in names}
+    assert frozenset({"torso", "left_hand_link"}) in bodies  # arm vs torso
+    assert frozenset({"left_wrist", "right_upper_elbow"}) in bodies  # arm vs arm
+    assert frozenset({"left_gripper_base_link", "left_upper_elbow"}) in bodies  # hand vs its upper arm
+    assert frozenset({"left_upper_shoulder", "torso"}) not in bodies  # adjacent
+    assert frozenset({"left_lower_elbow", "left_lower_forearm"}) not in bodies  # same arm, not the hand
+    # With one arm, the other arm is fixed geometry: its pairs with the moving arm stay, its own with the
+    # torso cannot move and are dropped.
+    left = {
+        frozenset((a.split("Geom_")[0], b.split("Geom_")[0]))
+        for a, b in SelfCollisionAvoidance(LEFT).pair_names
+    }
+    assert frozenset({"left_wrist", "right_upper_elbow"}) in left
+    assert frozenset({"right_wrist", "torso"}) not in left
+
+
+def test_pairs_by_link_or_geometry_name() -> None:
+    task = SelfCollisionAvoidance(
+        LEFT, pairs=[("left_hand_link", "torso"), ("left_wristGeom_0", "headGeom_0")]
+    )
+    assert set(task.pair_names) == {(f"torsoGeom_{k}", "left_hand_linkGeom_0") for k in range(4)} | {
+        ("headGeom_0", "left_wristGeom_0")
+    }
+
+
+def test_bad_input_is_a_clear_error_when_built() -> None:
+    with pytest.raises(KeyError, match="left_elbo"):
+        SelfCollisionAvoidance(LEFT, pairs=[("left_elbo", "torso")])
+    with pytest.raises(ValueError, match="no pair"):
+        SelfCollisionAvoidance(LEFT, pairs=[("torso", "head")])  # both fixed
+    with pytest.raises(ValueError, match="security_distance"):
+        SelfCollisionAvoidance(LEFT, security_distance=0.1, influence_distance=0.05)
+    with pytest.raises(ValueError, match="approach_speed"):
+        SelfCollisionAvoidance(LEFT, approach_speed=float("nan"))
+    bare = RobotModel(LEFT.model, LEFT.q_min, LEFT.q_max, LEFT.v_max, ["left_gripper"])
+    with pytest.raises(ValueError, match="collision_model"):
+        SelfCollisionAvoidance(bare)
+
+
+def failed_solve(model: RobotModel) -> str:
+    """The message of the HQP's solve of a collision level over a posture level; asserts that it failed
+    with a zero command."""
+    stack = Stack(
+        [[SelfCollisionAvoidance(model)], [Posture(np.array([1.0]))]], limits=[JointVelocityLimits()]
+    )
+    solution = HQP(stack).solve(state(model, np.array([0.55])))  # (7 mm apart)
+    assert solution.status is not Status.OK
+    assert np.isfinite(solution.qdot).all() and not solution.qdot.any()
+    return solution.message
+
+
+def test_a_nan_placement_is_a_failed_solve_not_a_nan_command() -> None:
+    model = sphere_model()
+    model.collision_model.geometryObjects[0].placement = pin.SE3(np.eye(3), np.array([np.nan, 0.0, 0.0]))
+    assert "SelfCollisionAvoidance: non-finite geometry placements" in failed_solve(model)
+
+
+def test_a_nan_distance_is_a_failed_solve_not_a_nan_command(monkeypatch: pytest.MonkeyPatch) -> None:
+    model = sphere_model()
+    result = pin.computeDistance
+    broken = SimpleNamespace(min_distance=np.nan, normal=np.zeros(3))
+
+    def distance(*args):
+        found = result(*args)
+        broken.getNearestPoint1, broken.getNearestPoint2 = found.getNearestPoint1, found.getNearestPoint2
+        return broken
+
+    monkeypatch.setattr(pin, "computeDistance", distance)
+    assert "non-finite distance for pairs [('ball', 'post')]" in failed_solve(model)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(-1.0, 1.0), min_size=14, max_size=14))
+def test_rows_are_finite_and_ordered(fractions: list[float]) -> None:
+    model = BOTH
+    q = 0.5 * (model.q_min + model.q_max) + 0.5 * np.asarray(fractions) * (model.q_max - model.q_min)
+    task = SelfCollisionAvoidance(model)
+    rows = task.rows(state(model, q))
+    assert np.isfinite(rows.A).all() and np.isfinite(rows.lower).all()
+    assert np.all(rows.upper == np.inf) and np.all(rows.lower < rows.upper)
+    assert np.all((rows.activation >= 0) & (rows.activation <= 1))
+    assert rows.lower.shape == rows.activation.shape == rows.reference.shape == (rows.m,)
+
+
+def test_the_task_serves_its_own_model_only() -> None:
+    task = SelfCollisionAvoidance(LEFT)
+    other = baxter.load("left")
+    with pytest.raises(ValueError, match="serves"):
+        task.rows(state(other, other.neutral()))
