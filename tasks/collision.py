@@ -8,6 +8,8 @@ core's Pinocchio model and stays in sync with its kinematics. Points and normals
 
 from __future__ import annotations
 
+import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from itertools import product
@@ -18,6 +20,7 @@ from numba import njit
 
 from taskctl.model import RobotModel
 from taskctl.task import Rows, State, Task
+from tasks._arrays import frozen
 
 
 @dataclass(eq=False)
@@ -61,6 +64,9 @@ class SelfCollisionAvoidance(Task):
     influence_distance: float = 0.05
     approach_speed: float = 0.4
     _geometry: pin.GeometryModel = field(init=False, repr=False)
+    _data: pin.GeometryData = field(init=False, repr=False)
+    _broad: _BroadPhase = field(init=False, repr=False)
+    _no_rows: Rows = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -81,8 +87,15 @@ class SelfCollisionAvoidance(Task):
         for a, b in index:
             self._geometry.addCollisionPair(pin.CollisionPair(a, b))
         self._data = pin.GeometryData(self._geometry)
+        with warnings.catch_warnings():  # (deprecated in coal, but Pinocchio's GeometryData turns it on)
+            warnings.simplefilter("ignore", DeprecationWarning)
+            for request in self._data.distanceRequests:
+                request.enable_cached_gjk_guess = False  # rows: a pure function of the state
         laid_out = np.array([(p.first, p.second) for p in self._geometry.collisionPairs])
-        self._spheres = _Spheres(self.model.model, self._geometry, laid_out)
+        self._broad = _BroadPhase(self.model.model, self._geometry, laid_out)
+        empty, n = frozen(np.empty(0)), self.model.nq
+        self._no_rows = Rows(frozen(np.empty((0, n))), empty, frozen(np.empty(0)), empty, empty)
+        """The rows when no pair is near (read-only)."""
 
     @property
     def pair_names(self) -> tuple[tuple[str, str], ...]:
@@ -92,13 +105,14 @@ class SelfCollisionAvoidance(Task):
 
     def rows(self, state: State) -> Rows:
         """One velocity-damper row per pair closer than ``d_i`` (see the class docstring)."""
-        near, d, normal, p_a, p_b = self._near(state, self.influence_distance)
-        d_s, d_i = self.security_distance, self.influence_distance
-        lower = (d - d_s) * (-self.approach_speed / (d_i - d_s))
-        A = self._rows_matrix(near, normal, p_a, p_b)
-        depth = np.clip((d_i - d) / (d_i - d_s), 0.0, 1.0)
-        activation = 0.5 - 0.5 * np.cos(np.pi * depth)
-        upper = np.full(near.size, np.inf)
+        candidates, d, normal, p_a, p_b = self._query(state, self.influence_distance)
+        if candidates.size == 0:
+            return self._no_rows
+        joints = self._broad.pair_joints[candidates]
+        J = self.model.data.J.reshape(6, -1)  # (a 1-joint model's is given as a vector)
+        gains = (self.security_distance, self.influence_distance, self.approach_speed)
+        A, lower, activation = _damper_rows(J, joints, self._broad.support, d, normal, p_a, p_b, *gains)
+        upper = np.full(lower.size, np.inf)
         return Rows(A, lower, upper, activation, np.maximum(lower, 0.0), jacobian=A)
 
     def distances(
@@ -106,67 +120,70 @@ class SelfCollisionAvoidance(Task):
     ) -> tuple[tuple[tuple[str, str], ...], np.ndarray]:
         """The pairs (by geometry name) whose distance is below ``below`` [m], and those distances [m],
         nearest first (``below=inf``: every pair). Raises ``ValueError`` like :meth:`rows`."""
-        near, d, *_ = self._near(state, below)
+        near, d, *_ = self.nearest(state, below)
         names = self.pair_names
         return tuple(names[k] for k in near), d
 
-    def _near(self, state: State, below: float) -> tuple[np.ndarray, ...]:
-        """Pairs closer than ``below`` (indices, nearest first), their distances (k,), coal normals from a to
-        b (k×3) and witness points on a and b (k×3 each), at ``state``."""
+    def nearest(self, state: State, below: float) -> tuple[np.ndarray, ...]:
+        """The pairs closer than ``below`` [m], nearest first: their indices in :attr:`pair_names`, distances
+        (k,) [m], coal normals (unit, from a to b; k×3) and witness points on a and on b (k×3 each, base
+        frame [m]). Raises ``ValueError`` like :meth:`rows`."""
+        candidates, d, normal, p_a, p_b = self._query(state, below)
+        order = np.argsort(d)
+        order = order[d[order] < below]
+        return candidates[order], d[order], normal[order], p_a[order], p_b[order]
+
+    def _query(self, state: State, below: float) -> tuple[np.ndarray, ...]:
+        """The broad phase's candidates below ``below`` and coal's distances (k,), normals and witness points
+        (k×3 each) for them; ``ValueError`` on a foreign model or anything non-finite."""
         model = state.model
         if model is not self.model:
             raise ValueError(f"{self.name} serves {self.model.name}, not the model of this state")
         model.update(state.q)
         try:
-            candidates = self._spheres.candidates(model.data, below)
+            candidates = self._broad.candidates(model.data, below)
         except ValueError as exc:
             raise ValueError(f"{self.name}: {exc}") from None
-        pin.updateGeometryPlacements(model.model, model.data, self._geometry, self._data)
         k = candidates.size
         d, normal, p_a, p_b = np.empty(k), np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
-        for i, pair in enumerate(candidates):
-            result = pin.computeDistance(self._geometry, self._data, int(pair))
+        if k == 0:
+            return candidates, d, normal, p_a, p_b
+        geometry, data = self._geometry, self._data
+        pin.updateGeometryPlacements(model.model, model.data, geometry, data)
+        for i, pair in enumerate(candidates.tolist()):
+            result = pin.computeDistance(geometry, data, pair)
             d[i] = result.min_distance
             normal[i], p_a[i], p_b[i] = result.normal, result.getNearestPoint1(), result.getNearestPoint2()
-        if not (np.isfinite(d).all() and np.isfinite(p_a).all() and np.isfinite(p_b).all()):
-            bad = candidates[~np.isfinite(d + p_a.sum(axis=1) + p_b.sum(axis=1))]
-            raise ValueError(
-                f"{self.name}: non-finite distance for pairs {[self.pair_names[j] for j in bad]}"
-            )
-        order = np.argsort(d)
-        order = order[d[order] < below]
-        return candidates[order], d[order], normal[order], p_a[order], p_b[order]
-
-    def _rows_matrix(
-        self, near: np.ndarray, normal: np.ndarray, p_a: np.ndarray, p_b: np.ndarray
-    ) -> np.ndarray:
-        """``A`` (k×n): ``nᵀ(J_a(p_a) − J_b(p_b))`` with ``n = −normal`` (see :func:`_damper_matrix`)."""
-        spheres = self._spheres
-        A = np.empty((near.size, self.model.nq))
-        joints = spheres.pair_joints[near]
-        J = self.model.data.J.reshape(6, -1)  # (a 1-joint model's is given as a vector)
-        _damper_matrix(J, normal, p_a, p_b, joints, spheres.support, A)
-        return A
+        if not math.isfinite(d.sum() + normal.sum() + p_a.sum() + p_b.sum()):
+            bad = candidates[~np.isfinite(d + normal.sum(axis=1) + p_a.sum(axis=1) + p_b.sum(axis=1))]
+            names = [self.pair_names[j] for j in bad]
+            raise ValueError(f"{self.name}: non-finite distance for pairs {names}")
+        return candidates, d, normal, p_a, p_b
 
 
-class _Spheres:
-    """The broad phase: a bounding sphere per geometry (of its local AABB), centres in its joint's frame."""
+class _BroadPhase:
+    """Bounds from below on each pair's distance: each geometry is enclosed in its local AABB (a box in its
+    own frame) and in that box's circumscribed sphere; a pair is at least as far apart as either box from the
+    other's sphere."""
 
     def __init__(self, model: pin.Model, geometry: pin.GeometryModel, pairs: np.ndarray) -> None:
         objects = geometry.geometryObjects
         joints = np.array([obj.parentJoint for obj in objects])
-        centres, radii = [], []
-        for obj in objects:
+        self._boxes = np.zeros((len(objects), 4, 4))
+        """Per geometry, its AABB in its joint's frame: ``[R | centre]`` (3×4), ``[half extents, radius]``."""
+        for g, obj in enumerate(objects):
             shape = obj.geometry
             shape.computeLocalAABB()
-            centres.append(obj.placement.act(np.asarray(shape.aabb_center, dtype=float)))
-            radii.append(shape.aabb_radius)
+            aabb = shape.aabb_local
+            half = 0.5 * (np.asarray(aabb.max_, dtype=float) - np.asarray(aabb.min_, dtype=float))
+            centre = 0.5 * (np.asarray(aabb.max_, dtype=float) + np.asarray(aabb.min_, dtype=float))
+            self._boxes[g, :3, :3] = obj.placement.rotation
+            self._boxes[g, :3, 3] = obj.placement.act(centre)
+            self._boxes[g, 3] = (*half, np.linalg.norm(half))
         self._joints = np.unique(joints[joints > 0])
         """The moving joints (Pinocchio ids) that carry geometry; slot 0 of the placements is the base."""
         self._slot = np.searchsorted(self._joints, joints) + 1
         self._slot[joints == 0] = 0
-        self._local = np.array(centres)
-        self._radius_sum = np.array(radii)[pairs].sum(axis=1)
         self._pairs = pairs
         self.pair_joints = joints[pairs]
         """Per pair, the Pinocchio ids of the joints moving geometries a and b."""
@@ -177,79 +194,123 @@ class _Spheres:
                 self.support[j, model.joints[k].idx_v] = 1.0
         self._placements = np.zeros((self._joints.size + 1, 3, 4))
         self._placements[0, :, :3] = np.eye(3)
+        self._world = np.zeros((len(objects), 3, 4))
         self._found = np.empty(pairs.shape[0], dtype=np.int64)
 
     def candidates(self, data: pin.Data, below: float) -> np.ndarray:
-        """Indices of the pairs whose spheres are less than ``below`` apart [m] (placements from ``data``)."""
+        """Indices of the pairs whose bound is below ``below`` [m] (joint placements from ``data``)."""
         placements, oMi = self._placements, data.oMi
         for i, joint in enumerate(self._joints.tolist(), start=1):
             placements[i] = oMi[joint].homogeneous[:3]
-        count = _broad_phase(
-            placements, self._slot, self._local, self._pairs, self._radius_sum, below, self._found
-        )
+        found = self._found
+        count = _broad_phase(placements, self._slot, self._boxes, self._pairs, below, self._world, found)
         if count < 0:
             raise ValueError("non-finite geometry placements or sizes")
-        return self._found[:count].copy()
+        return found[:count].copy()
 
 
 @njit(cache=True)
 def _broad_phase(
     placements: np.ndarray,
     slot: np.ndarray,
-    local: np.ndarray,
+    boxes: np.ndarray,
     pairs: np.ndarray,
-    radius_sum: np.ndarray,
     below: float,
+    world: np.ndarray,
     found: np.ndarray,
 ) -> int:
-    """Writes into ``found`` the pairs whose bounding spheres are less than ``below`` apart; returns their
-    count, or -1 on a non-finite gap (compiled: it runs at every tick over every pair)."""
-    world = np.empty((slot.shape[0], 3))
+    """Writes into ``found`` the pairs whose bound (see :class:`_BroadPhase`) is below ``below``; returns
+    their count, or -1 on a non-finite placement or size (compiled: it runs at every tick over every pair).
+    ``world`` receives each box's world placement ``[R | centre]``. The spheres' gap is tried first (cheaper,
+    and looser: a pair they keep far is far)."""
     for g in range(slot.shape[0]):
-        H = placements[slot[g]]
+        H, B = placements[slot[g]], boxes[g]
         for r in range(3):
-            world[g, r] = H[r, 0] * local[g, 0] + H[r, 1] * local[g, 1] + H[r, 2] * local[g, 2] + H[r, 3]
+            for c in range(4):
+                value = H[r, 0] * B[0, c] + H[r, 1] * B[1, c] + H[r, 2] * B[2, c]
+                world[g, r, c] = value + H[r, 3] if c == 3 else value
+        if not np.isfinite(world[g].sum() + B[3].sum()):
+            return -1
     count = 0
     for k in range(pairs.shape[0]):
         a, b = pairs[k, 0], pairs[k, 1]
-        dx, dy, dz = world[a, 0] - world[b, 0], world[a, 1] - world[b, 1], world[a, 2] - world[b, 2]
-        gap = np.sqrt(dx * dx + dy * dy + dz * dz) - radius_sum[k]
-        if not np.isfinite(gap):
-            return -1
-        if gap < below:
+        dx, dy, dz = (
+            world[a, 0, 3] - world[b, 0, 3],
+            world[a, 1, 3] - world[b, 1, 3],
+            world[a, 2, 3] - world[b, 2, 3],
+        )
+        if np.sqrt(dx * dx + dy * dy + dz * dz) - boxes[a, 3, 3] - boxes[b, 3, 3] >= below:
+            continue
+        bound = max(
+            _box_gap(world[a], boxes[a, 3], world[b], boxes[b, 3, 3]),
+            _box_gap(world[b], boxes[b, 3], world[a], boxes[a, 3, 3]),
+        )
+        if bound < below:
             found[count] = k
             count += 1
     return count
 
 
 @njit(cache=True)
-def _damper_matrix(
+def _box_gap(box: np.ndarray, size: np.ndarray, other: np.ndarray, radius: float) -> float:
+    """Distance [m] from a box (world ``[R | centre]``, half extents ``size[:3]``) to the sphere of ``radius``
+    about the centre of ``other`` (a world ``[R | centre]``); negative when they may overlap."""
+    squared = 0.0
+    for c in range(3):  # the sphere's centre in the box frame: Rᵀ·(p − centre), beyond the faces
+        along = 0.0
+        for r in range(3):
+            along += box[r, c] * (other[r, 3] - box[r, 3])
+        beyond = abs(along) - size[c]
+        if beyond > 0.0:
+            squared += beyond * beyond
+    return np.sqrt(squared) - radius
+
+
+@njit(cache=True)
+def _damper_rows(
     J: np.ndarray,
+    joints: np.ndarray,
+    support: np.ndarray,
+    d: np.ndarray,
     normal: np.ndarray,
     p_a: np.ndarray,
     p_b: np.ndarray,
-    joints: np.ndarray,
-    support: np.ndarray,
-    A: np.ndarray,
-) -> None:
-    """Row i of ``A``: ``normalᵢᵀ(J_b(p_b) − J_a(p_a))``, where ``J`` (6×n, ``[linear; angular]``) is the
-    world-frame (spatial, at the world origin) Jacobian of ``computeJointJacobians``: the velocity of a point
-    ``p`` moved by joint j is ``[I, −[p]ₓ]·J·qdot`` over the columns of j's support, so that
-    ``normalᵀ[I, −[p]ₓ] = [normal; p × normal]ᵀ`` (compiled: it runs at every tick)."""
+    d_s: float,
+    d_i: float,
+    xi: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, lower, activation)`` of the pairs closer than ``d_i``, nearest first (compiled: it runs at every
+    tick). Row i of ``A`` is ``normalᵢᵀ(J_b(p_b) − J_a(p_a))``, where ``J`` (6×n, ``[linear; angular]``) is
+    the world-frame (spatial, at the world origin) Jacobian of ``computeJointJacobians``: the velocity of a
+    point ``p`` moved by joint j is ``[I, −[p]ₓ]·J·qdot`` over the columns of j's support (``support[j]``),
+    and ``normalᵀ[I, −[p]ₓ] = [normal; p × normal]ᵀ``. ``joints[i]``: the joints moving a and b."""
+    order = np.argsort(d)
+    m = 0
+    while m < d.shape[0] and d[order[m]] < d_i:
+        m += 1
+    A, lower, activation = np.empty((m, J.shape[1])), np.empty(m), np.empty(m)
     w = np.empty((2, 6))
-    for i in range(A.shape[0]):
+    for row in range(m):
+        i = order[row]
         n = normal[i]
-        for side, p in ((0, p_a[i]), (1, p_b[i])):
+        for side in range(2):
+            p = p_a[i] if side == 0 else p_b[i]
             w[side, 0], w[side, 1], w[side, 2] = n[0], n[1], n[2]
             w[side, 3] = p[1] * n[2] - p[2] * n[1]
             w[side, 4] = p[2] * n[0] - p[0] * n[2]
             w[side, 5] = p[0] * n[1] - p[1] * n[0]
-        for c in range(A.shape[1]):
-            v_a = v_b = 0.0
+        a, b = joints[i, 0], joints[i, 1]
+        for c in range(J.shape[1]):
+            v_a = 0.0
+            v_b = 0.0
             for r in range(6):
                 v_a += w[0, r] * J[r, c]
                 v_b += w[1, r] * J[r, c]
-            A[i, c] = v_b * support[joints[i, 1], c] - v_a * support[joints[i, 0], c]
+            A[row, c] = v_b * support[b, c] - v_a * support[a, c]
+        lower[row] = -xi * (d[i] - d_s) / (d_i - d_s)
+        depth = min(max((d_i - d[i]) / (d_i - d_s), 0.0), 1.0)
+        activation[row] = 0.5 - 0.5 * np.cos(np.pi * depth)
+    return A, lower, activation
 
 
 def _pair_indices(

@@ -66,11 +66,11 @@ def test_broad_phase_keeps_every_near_pair() -> None:
 
 def witness_velocity_rows(task: SelfCollisionAvoidance, q: np.ndarray, v: np.ndarray, eps: float = 1e-6):
     """Per near pair, the task's ``A·v`` and ``normalᵀ(ṗ_b − ṗ_a)`` with the witness points moved rigidly with
-    their bodies (central differences of the joint placements), from one distance query (witness points on
-    parallel faces are not unique: coal's warm-started GJK may pick others on the next query)."""
+    their bodies (central differences of the joint placements)."""
     model = task.model
     s = state(model, q)
-    near, _, normal, p_a, p_b = task._near(s, task.influence_distance)
+    near, _, normal, p_a, p_b = task.nearest(s, task.influence_distance)
+    A = task.rows(s).A
     objects = task._geometry.geometryObjects
     pairs = task._geometry.collisionPairs
 
@@ -90,7 +90,7 @@ def witness_velocity_rows(task: SelfCollisionAvoidance, q: np.ndarray, v: np.nda
             local = np.linalg.solve(here[joint], np.append(p, 1.0))
             velocity.append((plus[joint] - minus[joint])[:3] @ local / (2 * eps))
         rates.append(normal[i] @ (velocity[1] - velocity[0]))
-    return task._rows_matrix(near, normal, p_a, p_b) @ v, np.array(rates)
+    return A @ v, np.array(rates)
 
 
 @pytest.mark.parametrize("model", [LEFT, BOTH], ids=["left", "both"])
