@@ -2,7 +2,8 @@
 
 Keys of :func:`summarize` (units in the names): ``pos_err_max_m``, ``pos_err_rms_m``, ``ori_err_max_rad``,
 ``ori_err_rms_rad``, ``pos_limit_violations``, ``vel_limit_violations``, ``failures``, ``tick_median_us``,
-``tick_p99_us``, ``pos_err_steady_max_m``, ``ori_err_steady_max_rad``.
+``tick_p99_us``, ``pos_err_steady_max_m``, ``ori_err_steady_max_rad``; a simulated run adds the keys of
+:class:`SelfDistance` (``min_distance_m``, ``penetrations``).
 
 Steady-state window: every sample at least ``settle`` seconds (default 0.5 s) after the first sample and
 after every *reference velocity step*, i.e. a change of the reference twist between two samples that implies
@@ -31,6 +32,8 @@ SUMMARY_KEYS = (
     "pos_err_steady_max_m",
     "ori_err_steady_max_rad",
 )
+SELF_DISTANCE_KEYS = ("min_distance_m", "penetrations")
+"""The keys of :meth:`SelfDistance.summary`, which a simulated run adds to :data:`SUMMARY_KEYS`."""
 
 
 def steady_mask(
@@ -128,3 +131,25 @@ def _max(values: np.ndarray) -> float | None:
 
 def _rms(values: np.ndarray) -> float | None:
     return float(np.sqrt(np.mean(values**2))) if values.size else None
+
+
+class SelfDistance:
+    """The robot's distance to itself over a run: ``min_distance_m``, the smallest over the ticks [m] (None
+    when no tick resolved one, i.e. every pair stayed beyond the monitor's reach), and ``penetrations``, the
+    ticks at which it was negative (geoms inside each other)."""
+
+    def __init__(self) -> None:
+        self.smallest = float("inf")
+        self.penetrations = 0
+
+    def add(self, distance: float) -> None:
+        """One tick's smallest pair distance [m] (``inf``: none resolved)."""
+        if distance < 0.0:
+            self.penetrations += 1
+        self.smallest = min(self.smallest, distance)
+
+    def summary(self) -> dict[str, float | int | None]:
+        """``{"min_distance_m": …, "penetrations": …}``."""
+        finite = np.isfinite(self.smallest)
+        smallest = float(self.smallest) if finite else None
+        return dict(zip(SELF_DISTANCE_KEYS, (smallest, self.penetrations), strict=True))

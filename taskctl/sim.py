@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from robots.baxter.mujoco_map import JointMap
+from taskctl.metrics import SelfDistance
 from taskctl.model import RobotModel
 
 
@@ -56,6 +57,70 @@ class CallbackSink:
         self.apply(q, np.zeros(self.model.nq), self._t)
 
 
+class SelfCollisionMonitor:
+    """The smallest distance between the robot's own geoms in a MuJoCo simulation [m] (negative: penetration).
+
+    The pairs are those MuJoCo itself collides, by its rules: geoms of different bodies that are not welded
+    together, nor a child and its parent (unless the parent is welded to the world), nor an excluded body
+    pair, whose ``contype`` and ``conaffinity`` match; geoms of the world body (the floor) are left out.
+    Distances are MuJoCo's ``mj_geomDistance``, for the pairs whose bounding spheres (``geom_rbound``) are
+    less than ``reach`` apart.
+
+    Args:
+        mj_model: the MuJoCo model.
+        reach: distances at or above it are not resolved [m].
+    """
+
+    def __init__(self, mj_model: mujoco.MjModel, reach: float = 0.2) -> None:
+        self.mj_model = mj_model
+        self.reach = float(reach)
+        self.pairs = _self_pairs(mj_model)
+        """(k, 2) geom ids of the monitored pairs."""
+        self._rbound = mj_model.geom_rbound[self.pairs].sum(axis=1)
+        self._robot = np.zeros(mj_model.ngeom, dtype=bool)
+        self._robot[self.pairs.ravel()] = True
+
+    def distance(self, data: mujoco.MjData) -> float:
+        """The smallest pair distance at ``data``'s geom placements [m]; ``inf`` when no pair is nearer than
+        ``reach``."""
+        xpos = data.geom_xpos
+        gaps = np.linalg.norm(xpos[self.pairs[:, 0]] - xpos[self.pairs[:, 1]], axis=1) - self._rbound
+        nearest = float("inf")
+        for a, b in self.pairs[gaps < self.reach].tolist():
+            nearest = min(nearest, mujoco.mj_geomDistance(self.mj_model, data, a, b, self.reach, None))
+        return nearest if nearest < self.reach else float("inf")
+
+    def contact_depth(self, data: mujoco.MjData) -> float:
+        """The smallest distance of the robot's self-contacts in ``data`` (≤ 0) [m]; ``inf`` without any."""
+        count = data.ncon
+        if count == 0:
+            return float("inf")
+        geoms = data.contact.geom[:count]
+        own = self._robot[geoms[:, 0]] & self._robot[geoms[:, 1]]
+        return float(data.contact.dist[:count][own].min()) if own.any() else float("inf")
+
+
+def _self_pairs(mj_model: mujoco.MjModel) -> np.ndarray:
+    """The geom pairs of :class:`SelfCollisionMonitor` as a (k, 2) array."""
+    weld, parent = mj_model.body_weldid, mj_model.body_parentid
+    body = mj_model.geom_bodyid
+    contype, conaffinity = mj_model.geom_contype, mj_model.geom_conaffinity
+    excluded = {frozenset(divmod(int(signature), 1 << 16)) for signature in mj_model.exclude_signature}
+    pairs = []
+    for a in range(mj_model.ngeom):
+        for b in range(a + 1, mj_model.ngeom):
+            wa, wb = weld[body[a]], weld[body[b]]
+            if body[a] == 0 or body[b] == 0 or wa == wb:
+                continue
+            if (wa != 0 and wa == weld[parent[wb]]) or (wb != 0 and wb == weld[parent[wa]]):
+                continue
+            if frozenset((int(body[a]), int(body[b]))) in excluded:
+                continue
+            if contype[a] & conaffinity[b] or contype[b] & conaffinity[a]:
+                pairs.append((a, b))
+    return np.array(pairs, dtype=int).reshape(-1, 2)
+
+
 class MujocoSim:
     """A MuJoCo robot driven by joint position targets.
 
@@ -69,6 +134,10 @@ class MujocoSim:
 
     Kinematic mode: ``q_cmd`` is written into ``qpos`` and ``mj_kinematics`` runs (the poses are all that
     ``read`` needs; with a viewer or a video, the full ``mj_forward``).
+
+    After each ``apply``, ``self_distance`` is the robot's smallest distance to itself [m] (see
+    :class:`SelfCollisionMonitor`): at the end of the period, or the deepest self-contact of any physics
+    step of it when that is smaller (negative: a penetration); ``inf`` when nothing is within 0.2 m.
 
     Args:
         model: the controller's robot model (joint names and order of every vector).
@@ -104,12 +173,18 @@ class MujocoSim:
         self.data.ctrl[:] = _all_position_targets(mj_model, self.data)
         self._q_target = self.joints.qpos(self.data)
         mujoco.mj_forward(mj_model, self.data)
+        self.collisions = SelfCollisionMonitor(mj_model)
+        self.self_distance = self.collisions.distance(self.data)
+        """The robot's smallest distance to itself after the last ``apply`` or ``reset`` [m]."""
+        self.self_distances = SelfDistance()
+        """``self_distance`` of every ``apply`` so far (resets included)."""
         self._viewer = _open_viewer(mj_model, self.data) if viewer else None
         self._video = _VideoWriter(mj_model, video, 1.0 / period) if video is not None else None
 
     def apply(self, q_cmd: np.ndarray, qdot_cmd: np.ndarray, t: float) -> None:
         q_cmd = self.model.check_q(q_cmd)
         qdot_cmd = np.asarray(qdot_cmd, dtype=float)
+        deepest = float("inf")  # (of the physics steps' self-contacts)
         if self.kinematic:
             self.joints.set_qpos(self.data, q_cmd)
             self.data.qvel[self.joints.dof_indices] = qdot_cmd
@@ -127,7 +202,10 @@ class MujocoSim:
             for k in range(steps):  # the target of each step is the interpolated command at the step's start
                 self.joints.set_ctrl(self.data, start + (q_cmd - start) * (k / steps), qdot_cmd)
                 mujoco.mj_step(self.mj_model, self.data)
+                deepest = min(deepest, self.collisions.contact_depth(self.data))
         self._q_target = q_cmd.copy()
+        self.self_distance = min(self.collisions.distance(self.data), deepest)
+        self.self_distances.add(self.self_distance)
         self._show()
 
     def read(self) -> tuple[np.ndarray, pin.SE3]:
@@ -142,6 +220,7 @@ class MujocoSim:
         self.joints.set_ctrl(self.data, q)
         self._q_target = q.copy()
         mujoco.mj_forward(self.mj_model, self.data)
+        self.self_distance = self.collisions.distance(self.data)
         self._show()
 
     def close(self) -> None:

@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from robots import baxter
 from taskctl import RobotModel, Stack, State, Status
 from taskctl.hqp import HQP
+from taskctl.sim import MujocoSim, SelfCollisionMonitor
 from tasks import JointVelocityLimits, Posture, SelfCollisionAvoidance
 
 LEFT = baxter.load("left")
@@ -278,3 +279,47 @@ def test_the_task_serves_its_own_model_only() -> None:
     other = baxter.load("left")
     with pytest.raises(ValueError, match="serves"):
         task.rows(state(other, other.neutral()))
+
+
+def geom_name(geom: int) -> str:
+    """The Pinocchio MJCF name ``<body>Geom_<k>`` of a MuJoCo geom."""
+    body = MJ.geom_bodyid[geom]
+    return f"{MJ.body(body).name}Geom_{geom - MJ.body_geomadr[body]}"
+
+
+def test_the_simulator_collides_the_pairs_of_the_task() -> None:
+    """The MJCF's contype/conaffinity and excludes make MuJoCo collide exactly the task's pairs of the two-arm
+    model."""
+    monitored = {frozenset(map(geom_name, pair)) for pair in SelfCollisionMonitor(MJ).pairs.tolist()}
+    assert monitored == {frozenset(pair) for pair in SelfCollisionAvoidance(BOTH).pair_names}
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_monitor_measures_the_smallest_distance_of_the_task(seed: int) -> None:
+    q = random_q(BOTH, seed)
+    data = mujoco.MjData(MJ)
+    baxter.JointMap(MJ, BOTH.joint_names).set_qpos(data, q)
+    mujoco.mj_kinematics(MJ, data)
+    _, d = SelfCollisionAvoidance(BOTH).distances(state(BOTH, q))
+    expected = d[0] if d[0] < 0.2 else np.inf
+    assert SelfCollisionMonitor(MJ).distance(data) == pytest.approx(expected, abs=2e-4)
+
+
+def test_a_penetration_shows_in_physics_and_is_counted() -> None:
+    """Servoing the left arm into the torso (no controller, one jump of the target): the hand hits the torso
+    and the shoulder, the contacts stop it a little inside (MuJoCo's soft contacts), and every such period
+    counts as a penetration."""
+    model = LEFT
+    q = model.neutral()
+    q[0] = 0.9  # s0 swings the arm forward and inward, e1 and w1 fold the hand onto the torso
+    q[3], q[5] = 2.4, 2.0
+    _, d = SelfCollisionAvoidance(model).distances(state(model, q))
+    assert d[0] < -0.02  # the commanded pose is deep inside
+    sim = MujocoSim(model, baxter.mujoco_model(scene=False), period=0.01)
+    sim.reset(model.neutral())
+    for k in range(100):
+        sim.apply(q, np.zeros(model.nq), 0.01 * k)
+    assert sim.self_distances.penetrations > 50
+    assert -0.005 < sim.self_distance < 0.0  # resting on the contacts (the impact went deeper)
+    measured, _ = sim.read()
+    assert np.abs(measured - q).max() > 0.05  # held off the commanded pose by the contact

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from taskctl.cli import main
-from taskctl.metrics import SUMMARY_KEYS
+from taskctl.metrics import SELF_DISTANCE_KEYS, SUMMARY_KEYS
 from taskctl.teleop.joint_log import read_joint_log
 from taskctl.teleop.logplot import FIGURES
 
@@ -21,7 +21,7 @@ def _demo(out: Path, *extra: str) -> dict:
 
 def test_kinematic_demo_tracks_the_half_circle(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     summary = _demo(tmp_path, "--kinematic")
-    assert tuple(summary) == SUMMARY_KEYS
+    assert tuple(summary) == SUMMARY_KEYS + SELF_DISTANCE_KEYS
     assert summary["pos_err_steady_max_m"] < 1e-4
     assert summary["ori_err_steady_max_rad"] < 1e-4
     assert summary["pos_limit_violations"] == 0 and summary["vel_limit_violations"] == 0
@@ -42,6 +42,7 @@ def test_physics_demo_meets_the_2_mm_goal(tmp_path: Path) -> None:
         summary["pos_err_max_m"] > summary["pos_err_steady_max_m"]
     )  # the onset transient is real and excluded
     assert summary["pos_limit_violations"] == 0 and summary["vel_limit_violations"] == 0
+    assert summary["penetrations"] == 0 and summary["min_distance_m"] > 0.01  # (the shoulder over the torso)
 
 
 def test_unknown_solver_fails_clearly(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -6,7 +6,14 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from taskctl.metrics import SUMMARY_KEYS, limit_violations, steady_mask, summarize
+from taskctl.metrics import (
+    SELF_DISTANCE_KEYS,
+    SUMMARY_KEYS,
+    SelfDistance,
+    limit_violations,
+    steady_mask,
+    summarize,
+)
 
 
 def _run(n: int = 301, dt: float = 0.01) -> dict:
@@ -76,3 +83,12 @@ def test_nan_samples_count_as_violations() -> None:
 def test_violations_count_exactly_the_outside_samples(values: list[float]) -> None:
     q = np.array(values)[:, None]
     assert limit_violations(q, [-1.0], [1.0]) == sum(abs(v) > 1.0 + 1e-9 for v in values)
+
+
+def test_self_distance_keeps_the_smallest_and_counts_the_penetrations() -> None:
+    stats = SelfDistance()
+    assert stats.summary() == {"min_distance_m": None, "penetrations": 0}  # nothing within reach
+    for distance in (np.inf, 0.03, -0.002, 0.01, -0.001, np.inf):
+        stats.add(distance)
+    assert stats.summary() == {"min_distance_m": -0.002, "penetrations": 2}
+    assert tuple(stats.summary()) == SELF_DISTANCE_KEYS

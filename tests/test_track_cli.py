@@ -11,7 +11,7 @@ import pytest
 from robots import baxter
 from taskctl.cli import main
 from taskctl.geometry import matrix_to_quat
-from taskctl.metrics import SUMMARY_KEYS
+from taskctl.metrics import SELF_DISTANCE_KEYS, SUMMARY_KEYS
 from taskctl.teleop.sources import HalfCircle
 
 
@@ -47,7 +47,7 @@ def test_track_from_neutral_kinematic(tmp_path: Path) -> None:
     ref = _reference(tmp_path / "ref.csv", baxter.neutral())
     assert _track(tmp_path, ref, "--kinematic") == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert tuple(summary) == SUMMARY_KEYS
+    assert tuple(summary) == SUMMARY_KEYS + SELF_DISTANCE_KEYS
     assert summary["pos_err_max_m"] < 1.5e-3  # the onset transient of the trapezoidal integration
     assert summary["pos_err_steady_max_m"] < 2e-4
     assert summary["pos_limit_violations"] == 0 and summary["vel_limit_violations"] == 0

@@ -22,8 +22,8 @@
   upper/lower forearm) 4 | 32, hand (wrist to finger tips) 8 | 64 for left | right. Every arm geom collides
   with the floor (127), the base bodies and the other arm; the hand also with its own upper arm. The other
   pairs within an arm are left out: their primitive shapes overlap at the joints (e.g. lower elbow and lower
-  forearm by 46 mm at every configuration), which the URDF's meshes do not. These are the pairs of
-  robots/baxter/collision.py.
+  forearm by 46 mm at every configuration), which the URDF's meshes do not, and so are the shoulders on the
+  torso they stand on (the contact excludes). These are the pairs of robots/baxter/collision.py.
 -->
 <mujoco model="baxter">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
@@ -233,6 +233,12 @@
       </body>
     </body>
   </worldbody>
+
+  <contact>
+    <!-- each shoulder stands on the torso (through the massless arm mount): adjacent, never in contact -->
+    <exclude body1="torso" body2="left_upper_shoulder"/>
+    <exclude body1="torso" body2="right_upper_shoulder"/>
+  </contact>
 
   <actuator>
     <position name="left_s0" joint="left_s0" kp="2000" kv="150" ctrlrange="-1.70167993878 1.70167993878" forcerange="-50 50"/>

@@ -47,7 +47,8 @@ def run_headless(
     rate: float = RATE_HZ,
 ) -> RunResult:
     """Play a finite source to its end on the MuJoCo Baxter (virtual clock at ``rate`` Hz), from ``q0`` [rad].
-    Every error in the summary is measured on the simulated robot."""
+    Every error in the summary is measured on the simulated robot, and so are ``min_distance_m`` and
+    ``penetrations`` (see :class:`taskctl.metrics.SelfDistance`)."""
     sim = MujocoSim(model, baxter.mujoco_model(), period=1.0 / rate, kinematic=kinematic, video=video)
     tracker = ControllerTracker(model, solver, period=1.0 / rate)
     with JointLogWriter(log_path, model.joint_names) as log:
@@ -56,7 +57,7 @@ def run_headless(
         stats = RateLoop(rate, realtime=False).run(session.tick)
     sim.close()
     summary = read_joint_log(log_path).summary(model.q_min, model.q_max, model.v_max)
-    return RunResult(summary, stats, log_path)
+    return RunResult({**summary, **sim.self_distances.summary()}, stats, log_path)
 
 
 def parse_q(text: str, model: RobotModel) -> np.ndarray:
@@ -124,6 +125,7 @@ def format_summary(result: RunResult) -> str:
             f"{mrad('ori_err_steady_max_rad')}",
             f"limit violations   position {s['pos_limit_violations']}   velocity "
             f"{s['vel_limit_violations']}   failed solves {s['failures']}",
+            f"self-collision     min distance {mm('min_distance_m')}   penetrations {s['penetrations']}",
             f"tick time          median {s['tick_median_us']:.0f} µs   p99 {s['tick_p99_us']:.0f} µs   "
             f"over budget {result.stats.budget_misses}/{result.stats.ticks}",
             f"log                {result.log_path}",
