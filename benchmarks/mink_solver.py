@@ -16,6 +16,14 @@ taskctl                                     mink
 ``JointPositionLimits`` (gain g)            ``ConfigurationLimit`` (same gain)
 ``JointVelocityLimits`` (scale s)           ``VelocityLimit`` (``s·v_max`` per joint)
 ``JointLimitTask`` (safety band)            none: mink has no inequality tasks; the hard limits above apply
+``SelfCollisionAvoidance`` (d_s, d_i, ξ)    ``CollisionAvoidanceLimit`` on the same geom pairs (MuJoCo's
+                                            geoms of the MJCF; its own weld and parent filters drop the
+                                            shoulder's pairs with bodies welded to the world), minimum
+                                            distance d_s, detection distance d_i, gain ``ξ·dt²/(d_i − d_s)``
+                                            per tick: the same velocity damper, as a hard limit (mink 1.3
+                                            bounds the step's distance change by ``gain·(d − d_s)/dt``:
+                                            it divides by dt though its variable is the step Δq); below
+                                            d_s it asks ḋ ≥ 0, where the task pushes apart
 ==========================================  ===========================================================
 
 Strict priority has no mink equivalent: every task sits in the one weighted objective. The QP backend is daqp
@@ -40,6 +48,7 @@ from taskctl.model import RobotModel
 from taskctl.solution import Solution, Solver, Status
 from taskctl.stack import Stack
 from taskctl.task import Limit, State, Task
+from tasks.collision import SelfCollisionAvoidance
 from tasks.optimization import MinJointVelocity, Posture
 from tasks.safety import JointLimitTask, JointPositionLimits, JointVelocityLimits
 from tasks.tracking import FramePose, FramePoseSecondOrder, FrameTarget
@@ -115,6 +124,7 @@ class MinkSolver(Solver):
         self._configuration = mink.Configuration(mj_model)
         self._frame_task: FrameTarget | None = None
         self._posture: tuple[Posture, mink.PostureTask] | None = None
+        self._collisions: list[tuple[SelfCollisionAvoidance, mink.CollisionAvoidanceLimit]] = []
         self._damping = 1e-12
         for index, level in enumerate(stack.levels):
             for task, weight in level.tasks:
@@ -129,6 +139,7 @@ class MinkSolver(Solver):
         self._gain = _tracking_gain(self._frame_task)
         self._tasks: list[mink.Task] = [self._frame] + ([self._posture[1]] if self._posture else [])
         self._limits = [_mink_limit(limit, model, mj_model) for limit in stack.limits]
+        self._limits += [limit for _, limit in self._collisions]
 
     def _map_task(
         self,
@@ -146,6 +157,8 @@ class MinkSolver(Solver):
             self._damping = max(damping, 1e-12)
         elif isinstance(task, Posture):
             self._posture = (task, mink.PostureTask(mj_model, cost=posture_cost * np.sqrt(weight)))
+        elif isinstance(task, SelfCollisionAvoidance):
+            self._collisions.append((task, _collision_limit(task, mj_model)))
         elif not isinstance(task, MinJointVelocity | JointLimitTask):
             raise TypeError(
                 f"no mink equivalent of task {task.name} ({type(task).__name__}) at level {level}"
@@ -185,6 +198,9 @@ class MinkSolver(Solver):
             task.target.translation + task.twist[:3] * horizon,
         )
         self._frame.set_target(mink.SE3.from_matrix(ahead.homogeneous))
+        for collision, limit in self._collisions:
+            rate = collision.approach_speed / (collision.influence_distance - collision.security_distance)
+            limit.gain = min(1.0, rate * state.dt**2)  # (see the module docstring)
         if self._posture is not None:
             posture, mink_posture = self._posture
             mink_posture.gain = min(1.0, posture.gain * state.dt)
@@ -198,6 +214,23 @@ def _mink_limit(limit: Limit, model: RobotModel, mj_model: mujoco.MjModel) -> mi
         speeds = limit.scale * model.v_max
         return mink.VelocityLimit(mj_model, dict(zip(model.joint_names, speeds, strict=True)))
     raise TypeError(f"no mink equivalent of limit {limit.name} ({type(limit).__name__})")
+
+
+def _collision_limit(task: SelfCollisionAvoidance, mj_model: mujoco.MjModel) -> mink.CollisionAvoidanceLimit:
+    """mink's limit on the task's pairs: each Pinocchio MJCF geometry ``<body>Geom_<k>`` is the k-th geom of
+    that body in MuJoCo (the gain is set per tick, see ``_set_targets``)."""
+
+    def geom(name: str) -> int:
+        body, k = name.rsplit("Geom_", 1)
+        return int(mj_model.body_geomadr[mj_model.body(body).id]) + int(k)
+
+    pairs = [([geom(a)], [geom(b)]) for a, b in task.pair_names]
+    return mink.CollisionAvoidanceLimit(
+        mj_model,
+        pairs,
+        minimum_distance_from_collisions=task.security_distance,
+        collision_detection_distance=task.influence_distance,
+    )
 
 
 def _elapsed_us(start: float) -> float:

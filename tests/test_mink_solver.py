@@ -13,6 +13,7 @@ from robots import baxter
 from taskctl.solution import Status
 from taskctl.stack import Stack
 from taskctl.task import State
+from tasks.collision import SelfCollisionAvoidance
 from tasks.optimization import Posture
 from tasks.safety import JointVelocityLimits
 from tasks.standard import standard_stack
@@ -138,3 +139,46 @@ def test_a_failed_qp_is_a_failed_solution(model) -> None:
     solution = solver.solve(bad)
     assert solution.status is Status.FAILED and not solution.qdot.any()
     assert solver.solve(state).ok
+
+
+def test_self_collision_avoidance_is_mink_collision_avoidance_on_the_same_pairs() -> None:
+    """The mapped limit bounds each near pair's step like the task's velocity damper: ``Δd ≥ lower·dt``."""
+    model = baxter.load("left")
+    task = SelfCollisionAvoidance(model)
+    q = np.array([-0.36, -0.71, -0.26, 2.57, -0.48, 1.28, 0.0])  # the gripper against the torso
+    model.update(q)
+    state = State(model, q, np.zeros(7), 0.01)
+    rows = task.rows(state)
+    assert rows.m > 0
+    solver = for_baxter(standard_stack(model), model)
+    solver.stack.task("FramePose[left_gripper]").set_target_from_model(model)
+    assert solver.solve(state).ok
+    limit = next(lim for lim in solver._limits if isinstance(lim, mink.CollisionAvoidanceLimit))
+    constraint = limit.compute_qp_inequalities(solver._configuration, state.dt)
+    active = np.isfinite(constraint.h)
+    # Same pairs in range: mink drops only the shoulder's pairs with bodies welded to the world.
+    names = [task.pair_names[k] for k in range(len(task.pair_names))]
+    mink_pairs = [tuple(p) for p in np.array(limit.geom_id_pairs)[active].tolist()]
+    assert rows.m >= active.sum() > 0
+    # Each mink row, per unit of step Δq = qdot·dt, is the task's: G·Δq ≤ h ⇔ (−G/dt)·qdot ≥ −h/dt.
+    near, distances, *_ = task.nearest(state, task.influence_distance)
+    lookup = {tuple(sorted(_mujoco_geoms(limit.model, names[k]))): i for i, k in enumerate(near)}
+    checked = 0
+    for row, bound, pair in zip(constraint.G[active], constraint.h[active], mink_pairs, strict=True):
+        i = lookup[pair]
+        if distances[i] <= 0:
+            continue  # (mink flips its row's sign inside; the bound below says the same)
+        np.testing.assert_allclose(-row, rows.A[i], atol=5e-3)
+        # Below d_s mink only stops the approach (ḋ ≥ 0); the task pushes apart (lower > 0).
+        expected = rows.lower[i] if distances[i] > task.security_distance else 0.0
+        assert -bound / state.dt == pytest.approx(expected, rel=1e-2, abs=1e-3)
+        checked += 1
+    assert checked > 0
+
+
+def _mujoco_geoms(mj: mujoco.MjModel, pair: tuple[str, str]) -> tuple[int, int]:
+    ids = []
+    for name in pair:
+        body, k = name.rsplit("Geom_", 1)
+        ids.append(int(mj.body_geomadr[mj.body(body).id]) + int(k))
+    return tuple(ids)
