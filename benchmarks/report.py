@@ -14,6 +14,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from tasks.collision import SelfCollisionAvoidance
+
 Value = float | int | str | None
 
 
@@ -83,6 +85,20 @@ TRACKING_COLUMNS = (
     Column("tick p99 [µs]", "tick_p99_us", 1.0, 0),
 )
 
+COLLISION_COLUMNS = (
+    Column("penetrations", "penetrations"),
+    Column("min dist [mm]", "min_distance_m", 1e3, 1),
+    Column("free pos RMS [mm]", "pos_err_free_rms_m", 1e3, best=True),
+    Column("free pos max [mm]", "pos_err_free_max_m", 1e3, best=True),
+    Column("pos max [mm]", "pos_err_max_m", 1e3),
+    Column("q viol.", "pos_limit_violations"),
+    Column("fail.", "failures"),
+    Column("tick med [µs]", "tick_median_us", 1.0, 0),
+    Column("tick p99 [µs]", "tick_p99_us", 1.0, 0),
+)
+"""The ``self-collision`` scenario's table: the robot's distance to itself in the simulation (penetrations:
+ticks below 0) and the position error where the reference is free."""
+
 REACH_COLUMNS = (
     Column("success [%]", "success_rate", 100.0, 1),
     Column("1st attempt [%]", "first_attempt_rate", 100.0, 1),
@@ -100,15 +116,25 @@ REACH_COLUMNS = (
 )
 
 
-def markdown(results: Sequence[CaseResult], reach_scenario: str = "random-reach") -> str:
-    """The report as Markdown: tracking table, reach table, then the notes of skipped cases."""
-    tracking = [r for r in results if r.scenario != reach_scenario and not r.skipped]
+def markdown(
+    results: Sequence[CaseResult],
+    reach_scenario: str = "random-reach",
+    collision_scenario: str = "self-collision",
+) -> str:
+    """The report as Markdown: tracking table, self-collision and reach tables, then the notes of skipped
+    cases."""
+    special = (reach_scenario, collision_scenario)
+    tracking = [r for r in results if r.scenario not in special and not r.skipped]
+    collision = [r for r in results if r.scenario == collision_scenario and not r.skipped]
     reach = [r for r in results if r.scenario == reach_scenario and not r.skipped]
     parts = []
     if tracking:
         parts.append(
             _table(tracking, TRACKING_COLUMNS, lambda r: [r.scenario, r.solver], ["scenario", "solver"])
         )
+    if collision:
+        table = _table(collision, COLLISION_COLUMNS, lambda r: [r.solver], ["solver"])
+        parts.append(f"{collision_scenario}\n\n{table}")
     if reach:
         parts.append(f"{reach_scenario}\n\n" + _table(reach, REACH_COLUMNS, lambda r: [r.solver], ["solver"]))
     goals = Goals().check(results)
@@ -159,6 +185,8 @@ class Goals:
     Attributes:
         solver: the solver under test; peer: the one whose tick time it must beat.
         reach: the reach scenario's name; success: the success rate it must reach there.
+        collision: the self-collision scenario's name; security_distance: the smallest distance [m] the
+            solver must keep there, in the simulation, with no penetration (d_s of the standard stack).
         error_key: the tracking error compared across solvers (its backend variants, ``<solver>-…``, are
             not counted as others).
     """
@@ -168,6 +196,8 @@ class Goals:
     reach: str = "random-reach"
     success: float = 0.995
     error_key: str = "pos_err_rms_m"
+    collision: str = "self-collision"
+    security_distance: float = SelfCollisionAvoidance.security_distance
 
     def check(self, results: Sequence[CaseResult]) -> list[str]:
         """One line per goal and scenario: ``PASS``/``MISS`` with the numbers behind it."""
@@ -177,8 +207,11 @@ class Goals:
             cases = {r.solver: r.metrics for r in ran if r.scenario == scenario}
             if self.solver not in cases:
                 continue
-            check = self._reach_success if scenario == self.reach else self._lowest_error
-            lines.append(check(scenario, cases))
+            if scenario == self.collision:  # (a solver that goes through the torso tracks best)
+                lines.append(self._apart(scenario, cases[self.solver]))
+            else:
+                check = self._reach_success if scenario == self.reach else self._lowest_error
+                lines.append(check(scenario, cases))
             if self.peer in cases:
                 lines.append(self._faster(scenario, cases[self.solver], cases[self.peer]))
         lines.append(self._limits(ran))
@@ -200,6 +233,15 @@ class Goals:
     def _variant(self, name: str) -> bool:
         """The solver under test or one of its backend variants (``hqp``, ``hqp-proxqp``, …)."""
         return name == self.solver or name.startswith(f"{self.solver}-")
+
+    def _apart(self, scenario: str, mine: dict[str, Value]) -> str:
+        count, nearest = mine.get("penetrations"), mine.get("min_distance_m")
+        kept = count == 0 and isinstance(nearest, int | float) and nearest >= self.security_distance
+        text = "–" if not isinstance(nearest, int | float) else f"{nearest * 1e3:.1f} mm"
+        return (
+            f"{'PASS' if kept else 'MISS'} {scenario}: {self.solver} {count} penetrations, min distance "
+            f"{text} (goal 0, ≥ {self.security_distance * 1e3:.0f} mm)"
+        )
 
     def _reach_success(self, scenario: str, cases: dict[str, dict[str, Value]]) -> str:
         rate = cases[self.solver].get("success_rate")

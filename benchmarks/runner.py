@@ -18,7 +18,10 @@ Metric keys (SI units in the names) of a tracking case: those of ``taskctl.metri
 ``pos_limit_excess_rad``, ``vel_limit_excess_rad_s`` (worst excess of the commands),
 ``sim_pos_limit_excess_rad`` (of the simulated joints), ``jerk_rms_rad_s3``, ``jerk_max_rad_s3``,
 ``fallbacks``, ``raw_bound_violations`` and ``raw_bound_excess_rad_s`` (ticks whose raw solver output,
-before the controller's saturation and clamp, left the stack's hard bounds, and by how much) and ``ticks``.
+before the controller's saturation and clamp, left the stack's hard bounds, and by how much), ``ticks``,
+``min_distance_m`` and ``penetrations`` (the simulated robot's distance to itself, see
+``taskctl.metrics.SelfDistance``) and, where the scenario knows where its reference is free,
+``pos_err_free_max_m`` and ``pos_err_free_rms_m`` (over those ticks; else None).
 A ``random-reach`` case (attempts and restarts as ``ReachScenario`` describes) has the error keys over the
 goals' final errors (of the converged attempt, or of the best one), ``success_rate`` in [0, 1] (within the
 budget, restarts included), ``first_attempt_rate`` (converged on the first attempt), ``attempts_mean`` and
@@ -53,7 +56,7 @@ from robots import baxter
 from taskctl import solvers
 from taskctl.controller import Controller, Step
 from taskctl.geometry import pose_error
-from taskctl.metrics import limit_violations, summarize
+from taskctl.metrics import SelfDistance, limit_violations, summarize
 from taskctl.model import RobotModel
 from taskctl.reference import Reference
 from taskctl.sim import MujocoSim
@@ -134,6 +137,7 @@ class Rig:
         log.raw_excess[k] = max(np.maximum(raw - upper, lower - raw).max(), 0.0)
         self.sim.apply(step.q_next, step.qdot, t)
         log.record(k, t, ref, error, q, step)
+        log.self_distance[k] = self.sim.self_distance
 
     @property
     def primary(self) -> str:
@@ -158,6 +162,7 @@ class TickLog:
         self.failed = np.zeros(n, dtype=bool)
         self.fell_back = np.zeros(n, dtype=bool)
         self.raw_excess = np.zeros(n)
+        self.self_distance = np.full(n, np.inf)
 
     def record(self, k: int, t: float, ref: Reference, error: np.ndarray, q: np.ndarray, step: Step) -> None:
         """Store row ``k``: the reference, the measured error and joints, and the controller's step."""
@@ -188,7 +193,22 @@ def run_tracking(scenario: TrackingScenario, rig: Rig) -> CaseResult:
         rig.command(t, ref, q, error, log, k)
     pos_norm, ori_norm = _norms(log.error)
     series = {"t": log.t.tolist(), "pos_err": pos_norm.tolist(), "ori_err": ori_norm.tolist()}
-    return CaseResult(scenario.name, rig.solver.name, _tracking_metrics(log, rig.model), series)
+    metrics = {**_tracking_metrics(log, rig.model), **_self_collision(log, scenario)}
+    return CaseResult(scenario.name, rig.solver.name, metrics, series)
+
+
+def _self_collision(log: TickLog, scenario: TrackingScenario) -> dict[str, Value]:
+    """The run's self-distance keys, and the position error where the scenario's reference is free."""
+    stats = SelfDistance()
+    for distance in log.self_distance:
+        stats.add(float(distance))
+    free_max = free_rms = None
+    if scenario.free is not None:
+        free = np.array([scenario.free(t) for t in log.t], dtype=bool)
+        errors = np.linalg.norm(log.error[free, :3], axis=1)
+        if errors.size:
+            free_max, free_rms = float(errors.max()), float(np.sqrt(np.mean(errors**2)))
+    return {**stats.summary(), "pos_err_free_max_m": free_max, "pos_err_free_rms_m": free_rms}
 
 
 def _tracking_metrics(log: TickLog, model: RobotModel) -> dict[str, Value]:

@@ -21,6 +21,11 @@ Joints are addressed by name (``left_s0`` …), so the scenarios hold for any mo
   without violating it and keep tracking what it can.
 - ``singularity``: the pose of a joint path that straightens elbow and wrist (``left_e1`` = ``left_w1`` = 0:
   the arm at its workspace boundary) and bends them back.
+- ``self-collision``: the pose of a joint path from ``READY`` that drives the left gripper into the torso
+  (``INTO_TORSO``: the gripper 0.15 m inside its front face), then across into the space of the right arm
+  (held at q = 0; ``ACROSS``: the gripper at the right arm's lower elbow), and back, 3 s per segment. The
+  reference is *free* where the path's own configuration keeps every self-collision pair of the standard
+  stack at least its influence distance apart: there the tracking error is reported apart.
 - ``random-reach``: N goals = FK of uniform random q within the joint limits narrowed by the standard stack's
   joint-limit band (0.1 rad: a pose whose only IK solutions need a joint inside the band is unreachable for
   that stack by design), each held as the reference until converged (≤ 1 mm and ≤ 1 mrad): success rate and
@@ -39,6 +44,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +53,9 @@ import pinocchio as pin
 from benchmarks.paths import CurveReference, FigureEight, JointPathReference, Line, SampledReference
 from taskctl.model import RobotModel
 from taskctl.reference import ReferenceSource
+from taskctl.task import State
 from taskctl.teleop.sources import EE_FRAME, HalfCircle, make_source
+from tasks.collision import SelfCollisionAvoidance
 from tasks.safety import JointLimitTask
 from tasks.standard import standard_stack
 
@@ -94,6 +102,8 @@ class TrackingScenario:
         q0: start configuration [rad], ``model.joint_names`` order.
         source: the reference of ``frame`` (duration = the scenario's length).
         frame: the tracked frame.
+        free: where the scenario knows it, whether the reference at time t [s] is free (reachable without
+            the safety tasks having to act), else None.
     """
 
     name: str
@@ -101,6 +111,7 @@ class TrackingScenario:
     q0: np.ndarray
     source: ReferenceSource
     frame: str = EE_FRAME
+    free: Callable[[float], bool] | None = field(default=None, repr=False)
 
     @property
     def duration(self) -> float:
@@ -250,6 +261,41 @@ def singularity(model: RobotModel, options: ScenarioOptions) -> TrackingScenario
     return TrackingScenario("singularity", "stretch elbow and wrist straight (boundary) and back", q0, source)
 
 
+INTO_TORSO = {"left_s0": -0.36, "left_s1": -0.71, "left_e0": -0.26, "left_e1": 2.57, "left_w0": -0.48}
+INTO_TORSO |= {"left_w1": 1.28}
+"""A left arm folded inward [rad]: its gripper at (0.05, 0.05, 0.25) m in the base frame, inside the torso."""
+ACROSS = {"left_s0": -1.29, "left_s1": -0.81, "left_e0": -0.52, "left_e1": 1.5, "left_w0": -1.47}
+ACROSS |= {"left_w1": 0.7}
+"""A left arm reaching across the body [rad]: its gripper at (0.40, −0.60, 0.33) m, in the elbow of the right
+arm held at q = 0 (its fingers 55 mm inside)."""
+
+
+def self_collision(model: RobotModel, options: ScenarioOptions) -> TrackingScenario:
+    """Into the torso, across into the right arm, and back (see the module docstring)."""
+    q0 = configuration(model, READY)
+    waypoints = [q0, configuration(model, INTO_TORSO), configuration(model, ACROSS), q0]
+    path = JointPathReference(model, EE_FRAME, waypoints, segment_duration=3.0)
+    clearance = SelfCollisionAvoidance(_copy(model))
+    description = "into the torso, across into the right arm, and back (3 s each)"
+    return TrackingScenario("self-collision", description, q0, path, free=partial(_free, path, clearance))
+
+
+def _copy(model: RobotModel) -> RobotModel:
+    """A model of the same robot with its own kinematic state (for queries beside the controller's)."""
+    return RobotModel(
+        model.model, model.q_min, model.q_max, model.v_max, model.end_effectors, model.name,
+        collision_model=model.collision_model,
+    )  # fmt: skip
+
+
+def _free(path: JointPathReference, task: SelfCollisionAvoidance, t: float) -> bool:
+    """Whether the path's configuration at time ``t`` keeps every pair of ``task`` beyond its influence
+    distance."""
+    q = path.joint_state(t)[0]
+    task.model.update(q)
+    return len(task.distances(State(task.model, q, np.zeros_like(q), 0.01), task.influence_distance)[0]) == 0
+
+
 def random_reach(model: RobotModel, options: ScenarioOptions) -> ReachScenario:
     """Random reachable goals (FK of uniform random q within the limits narrowed by the standard stack's
     joint-limit band) from uniform random starts within the limits."""
@@ -314,6 +360,7 @@ BUILDERS: dict[str, Builder] = {
     "figure8": figure8,
     "joint-limit": joint_limit,
     "singularity": singularity,
+    "self-collision": self_collision,
     REACH: random_reach,
     "phone": phone,
 }

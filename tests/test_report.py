@@ -102,3 +102,18 @@ def test_goals_compare_the_hqp_with_the_others_and_mink() -> None:
     clean = [r for r in results if r.scenario != "retract"]
     assert Goals().check(clean)[-1] == "PASS limits: hqp and its variants 0 violating ticks in all scenarios"
     assert "- MISS retract: tick median" in markdown(results)
+
+
+def test_self_collision_has_its_table_and_goal() -> None:
+    def case(solver: str, penetrations: int, nearest: float) -> CaseResult:
+        metrics = {"penetrations": penetrations, "min_distance_m": nearest, "pos_err_free_rms_m": 0.002}
+        return CaseResult("self-collision", solver, {**metrics, "tick_median_us": 50.0})
+
+    results = [case("hqp", 0, 0.0101), case("jtranspose", 12, -0.03)]
+    text = markdown(results)
+    assert "self-collision\n\n| solver | penetrations | min dist [mm] |" in text
+    assert "| jtranspose | 12 | -30.0 |" in text
+    assert Goals().check(results)[0] == (
+        "PASS self-collision: hqp 0 penetrations, min distance 10.1 mm (goal 0, ≥ 10 mm)"
+    )
+    assert Goals().check([case("hqp", 0, 0.0098)])[0].startswith("MISS self-collision: hqp 0 penetrations")

@@ -9,6 +9,8 @@ from benchmarks import scenarios
 from benchmarks.scenarios import ReachScenario, ScenarioOptions, ScenarioUnavailableError, TrackingScenario
 from robots import baxter
 from taskctl.geometry import pose_error
+from taskctl.task import State
+from tasks import SelfCollisionAvoidance
 
 TRACKING = [name for name in scenarios.names() if name not in ("random-reach", "phone")]
 
@@ -159,3 +161,17 @@ def test_phone_replays_the_broad_translation_trial(model, shared_data) -> None:
     assert scenarios.build("phone", model, ScenarioOptions(quick=True, data_dir=str(shared_data))).source is (
         scenario.source
     )  # recorded once per process
+
+
+def test_self_collision_drives_the_gripper_into_the_torso_and_the_right_arm(model) -> None:
+    scenario = scenarios.build("self-collision", model)
+    task = SelfCollisionAvoidance(model)
+    nearest = {}
+    for label, angles in (("torso", scenarios.INTO_TORSO), ("across", scenarios.ACROSS)):
+        q = scenarios.configuration(model, angles)
+        names, d = task.distances(State(model, q, np.zeros(7), 0.01), below=0.0)
+        nearest[label] = {name.split("Geom_")[0] for pair in names for name in pair}
+        assert d[0] < -0.04  # deep inside
+    assert "torso" in nearest["torso"] and "right_lower_elbow" in nearest["across"]
+    free = np.array([scenario.free(t) for t in np.linspace(0.0, scenario.duration, 106)])
+    assert free[:5].all() and free[-10:].all() and not free[30:40].any()  # at READY free, at the torso not
