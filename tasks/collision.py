@@ -51,7 +51,9 @@ class SelfCollisionAvoidance(Task):
             geometries move with the same joint (their distance cannot change) are dropped.
         security_distance: ``d_s`` [m], ≥ 0.
         influence_distance: ``d_i`` [m], above ``d_s``.
-        approach_speed: ``ξ`` [m/s], positive.
+        approach_speed: ``ξ`` [m/s], positive. The default keeps the simulated Baxter (position servos)
+            outside ``d_s`` on the ``self-collision`` benchmark: the faster the approach, the deeper the
+            servos' lag carries the arm past the commanded stop (0.3 m/s: 9.93 mm of the 10; 0.8: 7.2 mm).
 
     Raises:
         ValueError: on bad distances, a model without collision geometry, or no pair left;
@@ -62,7 +64,7 @@ class SelfCollisionAvoidance(Task):
     pairs: Sequence[tuple[str, str]] | None = None
     security_distance: float = 0.01
     influence_distance: float = 0.05
-    approach_speed: float = 0.4
+    approach_speed: float = 0.15
     _geometry: pin.GeometryModel = field(init=False, repr=False)
     _data: pin.GeometryData = field(init=False, repr=False)
     _broad: _BroadPhase = field(init=False, repr=False)
