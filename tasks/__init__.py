@@ -1,5 +1,6 @@
 """Task objects: safety, tracking and optimization tasks for taskctl stacks."""
 
+from tasks.collision import SelfCollisionAvoidance
 from tasks.constraints import JointFreeze, LinearEquality
 from tasks.frames import AxisAlignment, CenterOfMass, LookAt, RelativeFramePose
 from tasks.optimization import MinJointVelocity, Posture
@@ -25,6 +26,7 @@ __all__ = [
     "MinJointVelocity",
     "Posture",
     "RelativeFramePose",
+    "SelfCollisionAvoidance",
     "approach_bounds",
     "icat_variant",
     "standard_stack",
