@@ -19,12 +19,12 @@ import pinocchio as pin
 from numba import njit
 
 from taskctl.model import RobotModel
-from taskctl.task import Rows, State, Task
+from taskctl.task import Constraint, Rows, State
 from tasks._arrays import frozen
 
 
 @dataclass(eq=False)
-class SelfCollisionAvoidance(Task):
+class SelfCollisionAvoidance(Constraint):
     """Keep pairs of collision geometries at least ``security_distance`` apart (an inequality task).
 
     For a pair at distance ``d`` with witness points ``p_a``, ``p_b`` and unit normal ``n`` (from ``p_b`` to

@@ -94,7 +94,7 @@ def test_pose_followers_follow_pose_tasks_by_type_or_name() -> None:
     stack = arm_stack()[2]
     solver = make("jtranspose", stack)
     assert [t.name for t in solver.tasks] == [TASK]
-    assert [t.name for t in solver.constraints] == ["JointLimitTask"]
+    assert [t.name for t in solver.constraints] == ["JointLimitTask", "SelfCollisionAvoidance"]
     assert solver.unpursued == ("Posture", "MinJointVelocity")
     assert make("jtranspose", stack, task=TASK).tasks == [stack.task(TASK)]
     with pytest.raises(KeyError):
