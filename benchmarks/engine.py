@@ -16,6 +16,7 @@ starts and stops; an already initialised Ray is used as it is. Ray is imported o
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
 from collections.abc import Callable, Iterator, Sequence
@@ -225,9 +226,14 @@ def _init(ray: Any, address: str | None, num_cpus: int | None) -> None:
     inherit this process's environment, ``PYTHONPATH`` included; a cluster's nodes must have the project
     installed)."""
     if address is not None:
-        ray.init(address=address, log_to_driver=False)
+        ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
     else:
-        ray.init(num_cpus=num_cpus or os.cpu_count(), include_dashboard=False, log_to_driver=False)
+        ray.init(
+            num_cpus=num_cpus or os.cpu_count(),
+            include_dashboard=False,
+            log_to_driver=False,
+            logging_level=logging.WARNING,
+        )
 
 
 def make(
