@@ -30,8 +30,13 @@ def _started(log: Path) -> bool:
     return log.is_file() and "start -> started" in log.read_text()
 
 
+def _lines(log: Path) -> int:
+    return log.read_text().count("\n") if log.is_file() else 0
+
+
 def _running_teleop(log: Path, stdout: int) -> subprocess.Popen:
-    """A teleop process on the half-circle, started and past its 1 s rest (the arm is moving)."""
+    """A teleop process on the half-circle, started, past its 1 s rest (the arm is moving) and with at least
+    150 ticks logged (a loaded machine runs fewer ticks than the wall time says)."""
     proc = subprocess.Popen(
         [*TELEOP, "--source", "halfcircle", "--log", str(log)],
         stdin=subprocess.PIPE,
@@ -43,6 +48,7 @@ def _running_teleop(log: Path, stdout: int) -> subprocess.Popen:
     proc.stdin.flush()
     _wait_for(lambda: _started(log))
     time.sleep(1.5)
+    _wait_for(lambda: _lines(log) > 150)
     return proc
 
 
@@ -53,7 +59,9 @@ def test_commands_from_stdin_drive_the_session(tmp_path: Path) -> None:
     for command in ("pause", "set_default", "stop", "start"):
         proc.stdin.write(command + "\n")
         proc.stdin.flush()
-        time.sleep(0.3)
+        _wait_for(lambda c=command: log.read_text().count(f"{c} -> ") >= (2 if c == "start" else 1))
+        ticks = _lines(log)
+        _wait_for(lambda n=ticks: _lines(log) > n + 20)  # the session ran on after the command
     out, _ = proc.communicate("exit\n", timeout=60)
     assert proc.returncode == 0
     assert "paused at source time" in out and "used from the next stop" in out and "ticks in" in out
