@@ -15,6 +15,7 @@ from typing import TextIO
 
 from robots import baxter
 from taskctl.sim import MujocoSim
+from taskctl.teleop import phone
 from taskctl.teleop.joint_log import JointLogWriter
 from taskctl.teleop.loop import RateLoop
 from taskctl.teleop.session import HELP, Session, SessionState
@@ -34,7 +35,7 @@ def read_commands(session: Session, stream: TextIO) -> None:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--source", required=True, help="halfcircle | trajectory:FILE | sofar-mat:DIR | replay:FILE"
+        "--source", required=True, help="halfcircle | trajectory:FILE | sofar-mat:DIR | replay:FILE | phone"
     )
     add_common_arguments(parser)
     parser.add_argument("--viewer", action="store_true", help="open MuJoCo's viewer (needs a display)")
@@ -42,24 +43,39 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--limits", default="urdf", choices=sorted(baxter.LIMIT_SETS), help="joint limit set")
     parser.add_argument("--rate", type=_positive, default=RATE_HZ, help="control rate [Hz]")
     parser.add_argument("--log", type=Path, default=Path("out/teleop/log.csv"), help="joint log CSV")
+    phone.add_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     model = baxter.load(limits=args.limits)
+    live: phone.PhoneTeleop | None = None
     try:
         q0 = baxter.neutral() if args.q0 is None else parse_q(args.q0, model)
-        make_source(args.source, model, q0)  # fail before opening anything
+        if args.source in phone.LIVE_SOURCES:
+            live = phone.PhoneTeleop.from_args(args, model)
+            factory, notify = live.make_source, live.notify
+        else:
+            make_source(args.source, model, q0)  # fail before opening anything
+            factory, notify = (lambda q: make_source(args.source, model, q)), _say
         tracker = ControllerTracker(model, args.solver, period=1.0 / args.rate)
         sim = MujocoSim(model, baxter.mujoco_model(), 1.0 / args.rate, args.kinematic, viewer=args.viewer)
     except (SourceError, ValueError, KeyError, RuntimeError) as exc:
         print(f"taskctl teleop: error: {exc}", file=sys.stderr)
         return 2
     log = JointLogWriter(args.log, model.joint_names)
-    session = Session(model, tracker, sim, lambda q: make_source(args.source, model, q), q0, log, _say)
+    session = Session(model, tracker, sim, factory, q0, log, notify)
     print(
         f"teleop: source {args.source}, solver {args.solver}, {args.rate:g} Hz, log {args.log}\n{HELP}",
         flush=True,
     )
+    if live is not None:
+        try:
+            live.start(session)
+        except OSError as exc:
+            print(f"taskctl teleop: error: cannot listen on port {args.port}: {exc}", file=sys.stderr)
+            session.close()
+            sim.close()
+            return 2
     threading.Thread(target=read_commands, args=(session, sys.stdin), daemon=True).start()
     loop = RateLoop(args.rate, realtime=True)
     try:
@@ -69,6 +85,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         session.close()
         sim.close()
+        if live is not None:
+            live.stop()
     stats = loop.stats
     print(
         f"{stats.ticks} ticks in {stats.elapsed:.2f} s ({stats.rate:.1f} Hz), {stats.budget_misses} over the "

@@ -1,0 +1,277 @@
+"""The phone server: the page over HTTPS and its secure WebSocket on one port (aiohttp, in its own thread).
+
+aiohttp rather than websockets: one asyncio server gives the page (GET), the socket (GET + upgrade) and
+Sensor Logger's push (POST with a JSON body) on one TLS port with per-request checks before the upgrade;
+websockets serves only upgrade requests.
+
+Safety: every request needs the token (``?token=``, compared in constant time; 403 otherwise), so nothing
+unauthenticated reaches the session. The first authenticated socket is the operator; later ones are
+read-only viewers (their rows and commands are dropped and counted) until the operator leaves. Messages are
+capped in size (64 KiB, the socket is closed with 1009 above it) and rate (token bucket); malformed, mistyped,
+non-finite and time-going-back input is dropped and counted. No network error reaches the control loop.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import hmac
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib import resources
+
+from aiohttp import WSMsgType, web
+
+from taskctl.teleop.phone.link import PhoneLink
+from taskctl.teleop.phone.protocol import (
+    MAX_MESSAGE_BYTES,
+    NOT_OPERATOR,
+    RATE_LIMITED,
+    TIME_BACKWARDS,
+    TOO_LARGE,
+    WRONG_TYPE,
+    ClockSync,
+    Drops,
+    ProtocolError,
+    RateCap,
+    imu_sample,
+    parse,
+    pose_sample,
+)
+
+SOCKET_ERROR = "socket_error"
+PAGE_HEADERS = {
+    "Cache-Control": "no-store",
+    "Content-Security-Policy": "default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; "
+    "connect-src 'self'; img-src 'self'",
+    "Permissions-Policy": "accelerometer=(self), gyroscope=(self), magnetometer=(self), "
+    "xr-spatial-tracking=(self)",
+    "Referrer-Policy": "no-referrer",
+}
+
+
+def page_html() -> str:
+    """The page (package data ``page.html``)."""
+    return resources.files("taskctl.teleop.phone").joinpath("page.html").read_text(encoding="utf-8")
+
+
+@dataclass(eq=False)
+class Client:
+    """One socket: its role, clock mapping, rate cap, the last page time it sent and its drops."""
+
+    ws: web.WebSocketResponse
+    operator: bool
+    clock: ClockSync = field(default_factory=ClockSync)
+    cap: RateCap = field(default_factory=RateCap)
+    last_tp: float = float("-inf")
+    drops: Drops = field(default_factory=Drops)
+    arrivals: deque = field(default_factory=lambda: deque(maxlen=2048))
+
+
+class PhoneServer:
+    """Serves the page, the socket and (with ``push``) Sensor Logger's endpoint ``POST /push``.
+
+    Args:
+        link: where accepted samples go (and what the page is shown).
+        token: the shared secret required by every request.
+        command: runs a session command line (``Session.command``).
+        state: the session state's name.
+        host, port: where to listen (port 0: any free port, see ``port`` after ``start``).
+        ssl_context: the TLS context (TLS only; there is no plain-HTTP mode).
+        push: handles a Sensor Logger JSON document (returns how many samples it accepted); None: no endpoint.
+        status_period: how often each client gets a status and a ping [s].
+    """
+
+    def __init__(
+        self,
+        link: PhoneLink,
+        token: str,
+        *,
+        command: Callable[[str], str],
+        state: Callable[[], str],
+        ssl_context: object,
+        host: str = "127.0.0.1",
+        port: int = 8443,
+        push: Callable[[bytes, float], int] | None = None,
+        status_period: float = 0.1,
+    ) -> None:
+        if not token:
+            raise ValueError("the phone server needs a token")
+        self.link, self.token = link, token.encode()
+        self.command, self.state, self.push = command, state, push
+        self.host, self.port, self.ssl_context = host, port, ssl_context
+        self.status_period = status_period
+        self.clients: list[Client] = []
+        self.forbidden = 0
+        self._operator: Client | None = None
+        self._page = page_html()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._thread: threading.Thread | None = None
+        self._runner: web.AppRunner | None = None
+
+    # -- lifecycle ------------------------------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Listen (returns once bound; raises OSError if the port cannot be bound)."""
+        ready = threading.Event()
+        failure: list[BaseException] = []
+
+        def serve() -> None:
+            loop = self._loop = asyncio.new_event_loop()
+            try:
+                loop.run_until_complete(self._listen())
+            except BaseException as exc:  # noqa: BLE001 - handed to start()'s caller
+                failure.append(exc)
+                ready.set()
+                loop.close()
+                return
+            ready.set()
+            status = loop.create_task(self._status_loop())
+            loop.run_forever()
+            status.cancel()
+            with contextlib.suppress(BaseException):
+                loop.run_until_complete(status)
+            if self._runner is not None:
+                loop.run_until_complete(self._runner.cleanup())
+            loop.close()
+
+        self._thread = threading.Thread(target=serve, name="phone-server", daemon=True)
+        self._thread.start()
+        ready.wait()
+        if failure:
+            raise failure[0]
+
+    def stop(self) -> None:
+        if self._loop is not None and self._thread is not None and self._thread.is_alive():
+            self._loop.call_soon_threadsafe(self._loop.stop)
+            self._thread.join(timeout=5)
+
+    async def _listen(self) -> None:
+        app = web.Application(client_max_size=MAX_MESSAGE_BYTES)
+        app.router.add_get("/", self._page_handler)
+        app.router.add_get("/ws", self._socket_handler)
+        if self.push is not None:
+            app.router.add_post("/push", self._push_handler)
+        self._runner = web.AppRunner(app, access_log=None, handle_signals=False)
+        await self._runner.setup()
+        site = web.TCPSite(self._runner, self.host, self.port, ssl_context=self.ssl_context, backlog=16)
+        await site.start()
+        self.port = self._runner.addresses[0][1]
+
+    # -- requests -------------------------------------------------------------------------------------------
+
+    def _authorized(self, request: web.Request) -> bool:
+        given = request.query.get("token", "").encode()
+        if hmac.compare_digest(given, self.token):
+            return True
+        self.forbidden += 1
+        return False
+
+    async def _page_handler(self, request: web.Request) -> web.StreamResponse:
+        if not self._authorized(request):
+            return web.Response(status=403, text="forbidden: open the URL with its token")
+        return web.Response(text=self._page, content_type="text/html", headers=PAGE_HEADERS)
+
+    async def _push_handler(self, request: web.Request) -> web.StreamResponse:
+        if not self._authorized(request):
+            return web.Response(status=403, text="forbidden")
+        try:
+            body = await request.read()
+        except web.HTTPRequestEntityTooLarge:
+            self.link.drops[TOO_LARGE] += 1
+            return web.Response(status=413, text="too large")
+        try:
+            accepted = self.push(body, time.monotonic())  # type: ignore[misc]
+        except ProtocolError as exc:
+            self.link.drops[exc.reason] += 1
+            return web.Response(status=400, text=str(exc))
+        return web.json_response({"accepted": accepted})
+
+    async def _socket_handler(self, request: web.Request) -> web.StreamResponse:
+        if not self._authorized(request):
+            return web.Response(status=403, text="forbidden")
+        ws = web.WebSocketResponse(max_msg_size=MAX_MESSAGE_BYTES, heartbeat=None)
+        await ws.prepare(request)
+        client = Client(ws, operator=self._operator is None)
+        if client.operator:
+            self._operator = client
+            self.link.set_connected(True)
+        self.clients.append(client)
+        try:
+            async for message in ws:
+                if message.type is WSMsgType.TEXT:
+                    self._receive(client, message.data)
+                elif message.type is WSMsgType.BINARY:
+                    self._drop(client, WRONG_TYPE)
+                elif message.type is WSMsgType.ERROR:
+                    self._drop(client, TOO_LARGE if ws.close_code == 1009 else SOCKET_ERROR)
+        except Exception:  # noqa: BLE001 - a broken connection ends that client only
+            self._drop(client, SOCKET_ERROR)
+        finally:
+            if ws.close_code == 1009:
+                self._drop(client, TOO_LARGE)
+            self.clients.remove(client)
+            if client is self._operator:
+                self._operator = None
+                self.link.set_connected(False)
+        return ws
+
+    def _drop(self, client: Client, reason: str) -> None:
+        client.drops[reason] += 1
+        self.link.drops[reason] += 1
+
+    def _receive(self, client: Client, text: str) -> None:
+        now = time.monotonic()
+        if not client.cap.allow(now):
+            self._drop(client, RATE_LIMITED)
+            return
+        try:
+            parsed = parse(text)
+        except ProtocolError as exc:
+            self._drop(client, exc.reason)
+            return
+        if parsed.kind == "pong":
+            client.clock.pong(parsed.ts, parsed.tp, now)
+            return
+        if not client.operator:
+            self._drop(client, NOT_OPERATOR)
+            return
+        if parsed.kind == "cmd":
+            self.command(parsed.command)
+            return
+        make = imu_sample if parsed.kind == "imu" else pose_sample
+        for tp, values, hold in parsed.rows:
+            if tp <= client.last_tp:
+                self._drop(client, TIME_BACKWARDS)
+                continue
+            client.last_tp = tp
+            self.link.push(make(client.clock.to_server(tp, now), values), hold, now)  # type: ignore[operator]
+            client.arrivals.append(now)
+
+    async def _status_loop(self) -> None:
+        while True:
+            await asyncio.sleep(self.status_period)
+            now = time.monotonic()
+            for client in list(self.clients):
+                rate = sum(1 for a in client.arrivals if a > now - 1.0)
+                rtt = client.clock.rtt
+                status = {
+                    "type": "status",
+                    "state": self.state(),
+                    "message": self.link.message,
+                    "stalled": self.link.stalled,
+                    "role": "operator" if client.operator else "viewer (read-only)",
+                    "rate": rate,
+                    "rtt_ms": None if rtt is None else round(rtt * 1e3, 1),
+                    "received": self.link.received,
+                    "dropped": sum(client.drops.values()),
+                    "drops": dict(client.drops),
+                }
+                try:
+                    await client.ws.send_json(status)
+                    await client.ws.send_json({"type": "ping", "ts": time.monotonic()})
+                except Exception:  # noqa: BLE001,S110 - the socket handler sees the broken connection
+                    pass
