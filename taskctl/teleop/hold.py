@@ -7,10 +7,16 @@ The same class runs live (``taskctl.teleop.phone``) and in replays of the IMU CS
 
 from __future__ import annotations
 
+import csv
+from pathlib import Path
+
+import numpy as np
 import pinocchio as pin
 
 from estimators import ImuSample, Pipeline
 from taskctl.reference import Reference
+
+LIVE_SAMPLE_PERIOD = 1 / 60  # s, the nominal period of a phone's devicemotion stream (its pipeline's VQF Ts)
 
 
 class HoldClutch:
@@ -70,3 +76,15 @@ class HoldClutch:
             self.held_pose = reference.pose
             return reference
         return Reference(float(sample.t) - self._t0, pin.SE3(self.held_pose))
+
+
+def read_hold_column(path: str | Path) -> np.ndarray | None:
+    """The ``hold`` column (bool per well-formed row, as ``estimators.read_imu_csv`` counts rows) of an IMU
+    CSV written by a live session, or None when the file has none."""
+    with Path(path).open(newline="") as handle:
+        rows = list(csv.reader(handle))
+    header = [name.strip() for name in rows[0]] if rows else []
+    if "hold" not in header:
+        return None
+    k = header.index("hold")
+    return np.array([row[k].strip() == "1" for row in rows[1:] if row and len(row) == len(header)])

@@ -21,6 +21,7 @@ from estimators import Pipeline, PipelineConfig, Recording, read_recording
 from robots.baxter.dh import DH_BASE_IN_WORLD, DH_EE_IN_GRIPPER
 from taskctl.model import RobotModel
 from taskctl.reference import Reference, ReferenceSource
+from taskctl.teleop.hold import LIVE_SAMPLE_PERIOD, HoldClutch, read_hold_column
 
 EE_FRAME = "left_gripper"
 TRAJECTORY_HEADER = ("t", "x", "y", "z", "qw", "qx", "qy", "qz")
@@ -282,12 +283,25 @@ class Replay:
         recording: the validated recording.
         start: the tracked frame's pose at the start configuration (base frame).
         pipeline: the estimator pipeline (default: VQF orientation at the recording's sample period).
+        hold: per sample, whether the phone's hold button was pressed (the ``hold`` column a live phone
+            session records); with it the clutch follows the recording through ``HoldClutch``, as it did live.
     """
 
-    def __init__(self, recording: Recording, start: pin.SE3, pipeline: Pipeline | None = None) -> None:
+    def __init__(
+        self,
+        recording: Recording,
+        start: pin.SE3,
+        pipeline: Pipeline | None = None,
+        hold: np.ndarray | None = None,
+    ) -> None:
         self.recording = recording
         self.start = pin.SE3(start)
-        self.pipeline = pipeline or Pipeline(PipelineConfig(sample_period=recording.sample_period))
+        period = recording.sample_period if hold is None else LIVE_SAMPLE_PERIOD  # the live pipeline's
+        self.pipeline = pipeline or Pipeline(PipelineConfig(sample_period=period))
+        self.hold = None if hold is None else np.asarray(hold, dtype=bool)
+        self._clutch = None if hold is None else HoldClutch(self.pipeline, self.start)
+        if self.hold is not None and self.hold.shape != recording.t.shape:
+            raise SourceError(f"hold has {self.hold.size} values for {recording.t.size} samples")
         self.samples = list(recording.samples())
         self.t0 = float(recording.t[0])
         self.duration = float(recording.t[-1] - self.t0)
@@ -300,17 +314,21 @@ class Replay:
         missing, unreadable or corrupt file."""
         try:
             recording = read_recording(path)
+            hold = read_hold_column(path) if Path(path).suffix.lower() == ".csv" else None
         except Exception as exc:  # noqa: BLE001 - readers of bags and JSON raise many kinds; one message
             raise SourceError(
                 f"replay: {exc}" if str(path) in str(exc) else f"replay: {path}: {exc}"
             ) from None
-        return cls(recording, start)
+        return cls(recording, start, hold=None if hold is None else hold[recording.index])
 
     def at(self, t: float) -> Reference | None:
         t = _check_time(t)
         while self._next < len(self.samples) and self.samples[self._next].t - self.t0 <= t + 1e-9:
             sample = self.samples[self._next]
             self._next += 1
+            if self._clutch is not None and self.hold is not None:
+                self._last = self._clutch.update(sample, bool(self.hold[self._next - 1])) or self._last
+                continue
             reference = self.pipeline.update(sample)
             if self._next == 1:  # aligned at the first sample: the reference is the start pose, at rest
                 self.pipeline.calibrate(self.start)
@@ -321,7 +339,11 @@ class Replay:
     def calibrate(self, ee_pose: pin.SE3) -> str:
         if self.pipeline.orientation is None:
             return "no IMU sample yet: start the session first"
-        self.pipeline.calibrate(ee_pose)
+        if self._clutch is not None:
+            self._clutch.release()
+            self._clutch.anchor(ee_pose)
+        else:
+            self.pipeline.calibrate(ee_pose)
         return "calibrated: the device is now aligned with the end effector"
 
     def clutch(self, engaged: bool) -> str:

@@ -14,7 +14,7 @@ import pinocchio as pin
 
 from estimators import ImuSample, Pipeline, PipelineConfig
 from taskctl.reference import Reference
-from taskctl.teleop.hold import HoldClutch
+from taskctl.teleop.hold import LIVE_SAMPLE_PERIOD, HoldClutch
 from taskctl.teleop.phone.protocol import Drops, PoseSample
 from taskctl.teleop.phone.webxr import XrMapping
 
@@ -120,7 +120,8 @@ class LivePhone:
             raise ValueError(f"deadman must be positive, got {deadman}")
         self.link = link
         self.deadman = deadman
-        self.clutch = HoldClutch(pipeline or Pipeline(PipelineConfig(sample_period=1 / 60)), start)
+        pipeline = pipeline or Pipeline(PipelineConfig(sample_period=LIVE_SAMPLE_PERIOD))
+        self.clutch = HoldClutch(pipeline, start)
         self.xr = XrMapping(start)
         self._last: Reference | None = None
         self._stalled = False
