@@ -23,7 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
 
-from aiohttp import WSMsgType, web
+from aiohttp import WSCloseCode, WSMsgType, web
 
 from taskctl.teleop.phone.link import PhoneLink
 from taskctl.teleop.phone.protocol import (
@@ -207,12 +207,11 @@ class PhoneServer:
                 elif message.type is WSMsgType.BINARY:
                     self._drop(client, WRONG_TYPE)
                 elif message.type is WSMsgType.ERROR:
-                    self._drop(client, TOO_LARGE if ws.close_code == 1009 else SOCKET_ERROR)
+                    too_large = getattr(message.data, "code", None) == WSCloseCode.MESSAGE_TOO_BIG
+                    self._drop(client, TOO_LARGE if too_large else SOCKET_ERROR)
         except Exception:  # noqa: BLE001 - a broken connection ends that client only
             self._drop(client, SOCKET_ERROR)
         finally:
-            if ws.close_code == 1009:
-                self._drop(client, TOO_LARGE)
             self.clients.remove(client)
             if client is self._operator:
                 self._operator = None
