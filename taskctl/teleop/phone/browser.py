@@ -1,14 +1,29 @@
 """A phone emulated by headless Chromium (Selenium + CDP): it opens the real page and feeds its motion
 sensors through ``Emulation.setSensorOverrideReadings``. Used by the browser tests and ``taskctl bench
-phone``; needs Debian's ``chromium`` and ``chromium-driver`` and the ``selenium`` package (dev extra)."""
+phone``; needs Debian's ``chromium`` and ``chromium-driver`` and the ``selenium`` package (dev extra).
+Also the loopback rig they run against: the live session with the simulator (``PhoneRig``), its probe sink."""
 
 from __future__ import annotations
 
+import secrets
 import shutil
 import tempfile
+import threading
+import time
+from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 from scipy.spatial.transform import Rotation
+
+from taskctl.sim import MujocoSim
+from taskctl.teleop.joint_log import JointLogWriter
+from taskctl.teleop.loop import RateLoop
+from taskctl.teleop.phone.certs import ensure_certificate
+from taskctl.teleop.phone.link import DEADMAN, PhoneLink
+from taskctl.teleop.phone.teleop import PhoneTeleop, imu_csv_path
+from taskctl.teleop.session import Session, Sink
+from taskctl.teleop.tracker import ControllerTracker
 
 CHROMIUM_FLAGS = (
     "--headless=new",
@@ -113,3 +128,91 @@ class EmulatedPhone:
             self.driver.quit()
         finally:
             self._profile.cleanup()
+
+
+class ProbeSink:
+    """A sink wrapper that records every command it passes on, with the server times of the samples the
+    source consumed since the previous command (the end-to-end latency probe of ``taskctl bench phone``).
+
+    Attributes:
+        commands: (monotonic time [s], q_cmd) of each command applied, in order.
+        latencies: per consumed sample, command time − the sample's server time [s].
+    """
+
+    def __init__(self, sink: Sink, link: PhoneLink) -> None:
+        self.sink, self.link = sink, link
+        self.commands: list[tuple[float, np.ndarray]] = []
+        self.latencies: list[float] = []
+        self._lock = threading.Lock()
+
+    def apply(self, q_cmd: np.ndarray, qdot_cmd: np.ndarray, t: float) -> None:
+        self.sink.apply(q_cmd, qdot_cmd, t)
+        now = time.monotonic()
+        consumed = self.link.take_consumed()
+        with self._lock:
+            self.commands.append((now, q_cmd.copy()))
+            self.latencies.extend(now - t_sample for t_sample in consumed)
+
+    def read(self) -> tuple[np.ndarray, pin.SE3]:
+        return self.sink.read()
+
+    def reset(self, q: np.ndarray) -> None:
+        self.sink.reset(q)
+
+    def q_at(self, since: float) -> np.ndarray:
+        """The commanded configurations [rad] applied after monotonic time ``since``, (k, n)."""
+        with self._lock:
+            return np.array([q for t, q in self.commands if t > since])
+
+
+class PhoneRig:
+    """A live phone session on loopback: the MuJoCo Baxter (kinematic), the standard stack and ``solver``, the
+    session ticking in real time in a thread, the phone server on a free port, and its joint log and IMU CSV
+    in ``folder``.
+
+    Args:
+        folder: where the certificate, the joint log ``log.csv`` and ``log.imu.csv`` go.
+        rate: control rate [Hz]; deadman: the phone deadman [s].
+    """
+
+    def __init__(
+        self, folder: Path, solver: str = "hqp", rate: float = 100.0, deadman: float = DEADMAN
+    ) -> None:
+        from robots import baxter
+
+        folder.mkdir(parents=True, exist_ok=True)
+        self.model = baxter.load()
+        cert, key = ensure_certificate(folder / "cert", addresses=["127.0.0.1"])
+        self.log_path = folder / "log.csv"
+        self.imu_path = imu_csv_path(self.log_path)
+        self.teleop = PhoneTeleop(
+            self.model, secrets.token_urlsafe(16), cert, key, port=0, deadman=deadman, imu_csv=self.imu_path
+        )
+        self.sim = MujocoSim(self.model, baxter.mujoco_model(), 1.0 / rate, kinematic=True)
+        self.probe = ProbeSink(self.sim, self.teleop.link)
+        self.log = JointLogWriter(self.log_path, self.model.joint_names)
+        tracker = ControllerTracker(baxter.load(), solver, period=1.0 / rate)
+        self.messages: list[str] = []
+        self.session = Session(
+            self.model, tracker, self.probe, self.teleop.make_source, baxter.neutral(), self.log, self._notify
+        )
+        self.teleop.start(self.session)
+        self.loop = RateLoop(rate, realtime=True)
+        self._thread = threading.Thread(target=self.loop.run, args=(self.session.tick,), daemon=True)
+        self._thread.start()
+
+    def _notify(self, message: str) -> None:
+        self.messages.append(message)
+        self.teleop.notify(message)
+
+    @property
+    def url(self) -> str:
+        return self.teleop.url
+
+    def close(self) -> str:
+        """Exit the session, stop the loop and the server; returns the server's counts line."""
+        self.session.command("exit")
+        self._thread.join(timeout=10)
+        self.session.close()
+        self.sim.close()
+        return self.teleop.stop()

@@ -12,7 +12,7 @@ from typing import TextIO
 
 import pinocchio as pin
 
-from estimators import ImuSample, Pipeline, PipelineConfig
+from estimators import ImuSample, Pipeline, PipelineConfig, SampleValidator
 from taskctl.reference import Reference
 from taskctl.teleop.hold import LIVE_SAMPLE_PERIOD, HoldClutch
 from taskctl.teleop.phone.protocol import Drops, PoseSample
@@ -43,6 +43,10 @@ class ImuRecorder:
             values += [math.nan] * 4 if sample.quat is None else list(sample.quat)
         self._file.write(",".join(repr(float(v)) for v in values) + f",{int(hold)}\n")
         self.rows += 1
+
+    def flush(self) -> None:
+        if self._file is not None:
+            self._file.flush()
 
     def close(self) -> None:
         if self._file is not None:
@@ -104,11 +108,13 @@ class PhoneLink:
 class LivePhone:
     """The live phone as a ``ReferenceSource`` (``Calibratable``; the page's hold button is the clutch).
 
-    IMU rows go through ``HoldClutch`` (the same ``estimators.Pipeline`` as ``replay:``) and are recorded with
-    the hold state the clutch saw, so the recording replays to the same references; WebXR poses go through
-    ``XrMapping``. Before the first sample, and after the deadman fired (no row for ``deadman`` seconds, or
-    the operator disconnected), ``at`` returns None so the session holds the robot and says it stalled; motion
-    resumes only at the next press of hold (a hold kept pressed through the stall must be released first).
+    IMU rows that pass the pipeline's sample checks (the others are counted in the link's drops as
+    ``sample_<reason>``) go through ``HoldClutch`` (the same ``estimators.Pipeline`` as ``replay:``) and are
+    recorded with the hold state the clutch saw, so the recording replays to the same references; WebXR
+    poses go through ``XrMapping``. Before the first sample, and after the deadman fired (no row for
+    ``deadman`` seconds, or the operator disconnected), ``at`` returns None so the session holds the robot
+    and says it stalled; motion resumes only at the next press of hold (a hold kept pressed through the
+    stall must be released first).
     """
 
     duration = math.inf
@@ -122,26 +128,38 @@ class LivePhone:
         self.deadman = deadman
         pipeline = pipeline or Pipeline(PipelineConfig(sample_period=LIVE_SAMPLE_PERIOD))
         self.clutch = HoldClutch(pipeline, start)
+        self._validator = SampleValidator(pipeline.config.limits)
         self.xr = XrMapping(start)
         self._last: Reference | None = None
         self._stalled = False
         self._need_release = False
 
     def at(self, t: float) -> Reference | None:
-        for sample, hold in self.link.drain():
+        rows = self.link.drain()
+        for sample, hold in rows:
             if self._need_release:
                 self._need_release = hold
                 hold = False
             if isinstance(sample, ImuSample):
+                reason = self._validator.check(sample)
+                if reason is not None:  # never fed nor recorded: live and replay see the same samples
+                    self.link.drops[f"sample_{reason}"] += 1
+                    continue
+                if not self.clutch.holding and self._last is not None:  # after WebXR poses: from there
+                    self.clutch.held_pose = self._last.pose
                 reference = self.clutch.update(sample, hold)
                 if self.link.recorder is not None:
                     self.link.recorder.write(sample, hold)
             else:
+                if not self.xr.holding and self._last is not None:  # a press moves from the reference
+                    self.xr.held_pose = self._last.pose
                 reference = self.xr.update(sample, hold)
             if reference is not None:
                 self._last = reference
             if self._stalled and (self.clutch.holding or self.xr.holding):
                 self._stalled = self.link.stalled = False
+        if rows and self.link.recorder is not None:
+            self.link.recorder.flush()
         if self._last is None:
             return None
         last = self.link.last_arrival

@@ -60,13 +60,14 @@ def page_html() -> str:
 
 @dataclass(eq=False)
 class Client:
-    """One socket: its role, clock mapping, rate cap, the last page time it sent and its drops."""
+    """One socket: its role, clock mapping, rate cap, its rows' last page and server times, its drops."""
 
     ws: web.WebSocketResponse
     operator: bool
     clock: ClockSync = field(default_factory=ClockSync)
     cap: RateCap = field(default_factory=RateCap)
     last_tp: float = float("-inf")
+    last_t: float = float("-inf")
     drops: Drops = field(default_factory=Drops)
     arrivals: deque = field(default_factory=lambda: deque(maxlen=2048))
 
@@ -247,7 +248,9 @@ class PhoneServer:
                 self._drop(client, TIME_BACKWARDS)
                 continue
             client.last_tp = tp
-            self.link.push(make(client.clock.to_server(tp, now), values), hold, now)  # type: ignore[operator]
+            # strictly increasing on the server clock too (a refined offset may step back by a few ms)
+            client.last_t = max(client.clock.to_server(tp, now), client.last_t + 1e-6)
+            self.link.push(make(client.last_t, values), hold, now)  # type: ignore[operator]
             client.arrivals.append(now)
 
     async def _status_loop(self) -> None:
