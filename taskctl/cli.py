@@ -22,6 +22,7 @@ BENCH: dict[str, tuple[str, str]] = {
     "tick": ("benchmarks.tick", "time one control tick of the standard stack for every backend, and mink"),
     "track": ("benchmarks.track", "scenarios x solvers tracking benchmark on the MuJoCo Baxter"),
     "estimate": ("benchmarks.estimate", "orientation and translation accuracy on BROAD trials"),
+    "phone": ("benchmarks.phone", "live phone path on loopback: page-to-command latency, loss, server CPU"),
 }
 
 

@@ -136,13 +136,14 @@ class ProbeSink:
 
     Attributes:
         commands: (monotonic time [s], q_cmd) of each command applied, in order.
-        latencies: per consumed sample, command time − the sample's server time [s].
+        latencies: per consumed sample, command time − the sample's server time, and command time − its
+            arrival at the server [s].
     """
 
     def __init__(self, sink: Sink, link: PhoneLink) -> None:
         self.sink, self.link = sink, link
         self.commands: list[tuple[float, np.ndarray]] = []
-        self.latencies: list[float] = []
+        self.latencies: list[tuple[float, float]] = []
         self._lock = threading.Lock()
 
     def apply(self, q_cmd: np.ndarray, qdot_cmd: np.ndarray, t: float) -> None:
@@ -151,7 +152,7 @@ class ProbeSink:
         consumed = self.link.take_consumed()
         with self._lock:
             self.commands.append((now, q_cmd.copy()))
-            self.latencies.extend(now - t_sample for t_sample in consumed)
+            self.latencies.extend((now - t_sample, now - arrival) for t_sample, arrival in consumed)
 
     def read(self) -> tuple[np.ndarray, pin.SE3]:
         return self.sink.read()

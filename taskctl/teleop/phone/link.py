@@ -74,16 +74,16 @@ class PhoneLink:
         self.stalled = False
         self.message = ""
         self._lock = threading.Lock()
-        self._inbox: deque[tuple[ImuSample | PoseSample, bool]] = deque()
+        self._inbox: deque[tuple[ImuSample | PoseSample, bool, float]] = deque()
         self._capacity = capacity
-        self._consumed: list[float] = []
+        self._consumed: list[tuple[float, float]] = []
 
     def push(self, sample: ImuSample | PoseSample, hold: bool, arrival: float) -> None:
         with self._lock:
             if len(self._inbox) >= self._capacity:
                 self._inbox.popleft()
                 self.drops[INBOX_FULL] += 1
-            self._inbox.append((sample, hold))
+            self._inbox.append((sample, hold, arrival))
             self.received += 1
             self.last_arrival = arrival
 
@@ -93,13 +93,14 @@ class PhoneLink:
 
     def drain(self) -> list[tuple[ImuSample | PoseSample, bool]]:
         with self._lock:
-            rows = list(self._inbox)
+            rows = [(sample, hold) for sample, hold, _ in self._inbox]
+            self._consumed.extend((sample.t, arrival) for sample, _, arrival in self._inbox)
             self._inbox.clear()
-            self._consumed.extend(sample.t for sample, _ in rows)
             return rows
 
-    def take_consumed(self) -> list[float]:
-        """Server times [s] of the samples drained since the last call (the bench's latency probe)."""
+    def take_consumed(self) -> list[tuple[float, float]]:
+        """(sample time, arrival time) on the server clock [s] of the rows drained since the last call (the
+        bench's latency probe)."""
         with self._lock:
             consumed, self._consumed = self._consumed, []
             return consumed
