@@ -182,28 +182,39 @@ def read_sensor_logger(path: str | Path) -> Recording:
     dropped and counted. Messages are put in ``messageId`` order (pushes may arrive out of order).
     """
     path = Path(path)
-    streams, report_counts = _sensor_logger_streams(json.loads(path.read_text()))
+    streams, report_counts = sensor_logger_streams(json.loads(path.read_text()))
+    try:
+        t, gyro, accel, mag, quat, outside = align_sensor_logger(streams)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    t0 = t[0] if t.size else 0
+    recording = Recording.from_arrays(str(path), (t - t0) * 1e-9, gyro, accel, mag=mag, quat=quat)
+    recording.report.dropped.update(report_counts)
+    _count(recording, "outside_accel_span", outside)
+    return recording
+
+
+def align_sensor_logger(
+    streams: dict[str, tuple[np.ndarray, np.ndarray]],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None, int]:
+    """Sensor Logger streams (see :func:`sensor_logger_streams`) on the gyro's time base: ``t`` (UTC ns),
+    gyro, specific force, optional magnetometer and orientation, and how many gyro samples fell outside the
+    accelerometer's time span (dropped). Raises ``ValueError`` when a needed sensor is missing."""
     if "gyroscope" not in streams:
-        raise ValueError(f"{path}: no gyroscope entries")
+        raise ValueError("no gyroscope entries")
     if "totalacceleration" in streams:
         t_acc, accel = streams["totalacceleration"]
     elif "accelerometer" in streams and "gravity" in streams:
         t_acc, user = streams["accelerometer"]
         accel = user + _interpolate(*streams["gravity"], t_acc)
     else:
-        raise ValueError(f"{path}: needs totalacceleration, or accelerometer and gravity entries")
+        raise ValueError("needs totalacceleration, or accelerometer and gravity entries")
     t_gyro, gyro = streams["gyroscope"]
     inside = (t_gyro >= t_acc[0]) & (t_gyro <= t_acc[-1])
     t = t_gyro[inside]
     mag = _interpolate(*streams["magnetometer"], t) if "magnetometer" in streams else None
     quat = _previous(*streams["orientation"], t) if "orientation" in streams else None
-    t0 = t[0] if t.size else 0
-    recording = Recording.from_arrays(
-        str(path), (t - t0) * 1e-9, gyro[inside], _interpolate(t_acc, accel, t), mag=mag, quat=quat
-    )
-    recording.report.dropped.update(report_counts)
-    _count(recording, "outside_accel_span", int((~inside).sum()))
-    return recording
+    return t, gyro[inside], _interpolate(t_acc, accel, t), mag, quat, int((~inside).sum())
 
 
 SENSOR_LOGGER_FIELDS = {
@@ -216,7 +227,10 @@ SENSOR_LOGGER_FIELDS = {
 }
 
 
-def _sensor_logger_streams(document: object) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], Counter]:
+def sensor_logger_streams(document: object) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], Counter]:
+    """Per sensor name, (time [UTC ns], values) in time order of a decoded Sensor Logger document, and the
+    counts of dropped entries (``<sensor>:wrong_shape``, ``<sensor>:time_backwards``, duplicates included).
+    Raises ``ValueError`` when the document is not Sensor Logger JSON."""
     messages = document if isinstance(document, list) else [document]
     if messages and all(isinstance(m, dict) and "payload" in m for m in messages):
         messages = sorted(messages, key=lambda m: m.get("messageId", 0))

@@ -35,7 +35,9 @@ def read_commands(session: Session, stream: TextIO) -> None:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--source", required=True, help="halfcircle | trajectory:FILE | sofar-mat:DIR | replay:FILE | phone"
+        "--source",
+        required=True,
+        help="halfcircle | trajectory:FILE | sofar-mat:DIR | replay:FILE | phone | sensorlogger",
     )
     add_common_arguments(parser)
     parser.add_argument("--viewer", action="store_true", help="open MuJoCo's viewer (needs a display)")

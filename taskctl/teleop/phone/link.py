@@ -63,6 +63,7 @@ class PhoneLink:
         received: rows accepted into the inbox; drops: rejected messages/rows per reason (all clients).
         connected: an operator is connected; last_arrival: server time [s] of the last accepted row.
         stalled: the deadman holds the robot; message: the session's last message.
+        hold: the session's ``clutch on|off``, the hold of sources without a hold button (Sensor Logger).
     """
 
     def __init__(self, recorder: ImuRecorder | None = None, capacity: int = 4096) -> None:
@@ -73,6 +74,7 @@ class PhoneLink:
         self.last_arrival: float | None = None
         self.stalled = False
         self.message = ""
+        self.hold = False
         self._lock = threading.Lock()
         self._inbox: deque[tuple[ImuSample | PoseSample, bool, float]] = deque()
         self._capacity = capacity
@@ -107,7 +109,8 @@ class PhoneLink:
 
 
 class LivePhone:
-    """The live phone as a ``ReferenceSource`` (``Calibratable``; the page's hold button is the clutch).
+    """The live phone as a ``ReferenceSource`` (``Calibratable``; the page's hold button is the clutch, the
+    ``clutch`` command that of Sensor Logger's rows).
 
     IMU rows that pass the pipeline's sample checks (the others are counted in the link's drops as
     ``sample_<reason>``) go through ``HoldClutch`` (the same ``estimators.Pipeline`` as ``replay:``) and are
@@ -171,6 +174,11 @@ class LivePhone:
             self.clutch.release()
             self.xr.release()
         return None if self._stalled else self._last
+
+    def clutch(self, engaged: bool) -> str:
+        self.link.hold = engaged
+        state = "engaged" if engaged else "released"
+        return f"hold {state} for Sensor Logger pushes (the page has its own hold button)"
 
     def calibrate(self, ee_pose: pin.SE3) -> str:
         self.clutch.release()

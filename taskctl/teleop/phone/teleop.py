@@ -12,16 +12,17 @@ import numpy as np
 from taskctl.model import RobotModel
 from taskctl.teleop.phone.certs import ensure_certificate, local_addresses, server_context
 from taskctl.teleop.phone.link import DEADMAN, ImuRecorder, LivePhone, PhoneLink
+from taskctl.teleop.phone.sensorlogger import SensorLoggerPush
 from taskctl.teleop.phone.server import PhoneServer
 from taskctl.teleop.session import Session
 from taskctl.teleop.sources import EE_FRAME
 
-LIVE_SOURCES = ("phone",)
+LIVE_SOURCES = ("phone", "sensorlogger")
 MIN_TOKEN = 16  # characters of a --token
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    group = parser.add_argument_group("phone (--source phone)")
+    group = parser.add_argument_group("phone (--source phone | sensorlogger)")
     group.add_argument("--port", type=int, default=8443, help="HTTPS port of the page and socket")
     group.add_argument("--lan", action="store_true", help="listen on the LAN address (default: 127.0.0.1)")
     group.add_argument("--token", default=None, help=f"access token (≥ {MIN_TOKEN} chars; default: random)")
@@ -43,6 +44,7 @@ class PhoneTeleop:
         token: the access token; host/port: where to listen; cert/key: TLS files.
         deadman: hold the robot after this long without a sample [s].
         imu_csv: where to record the raw samples (None: not recorded).
+        sensorlogger: also take Sensor Logger pushes on ``POST /push`` (the URL printed is that endpoint).
     """
 
     def __init__(
@@ -55,6 +57,7 @@ class PhoneTeleop:
         port: int = 8443,
         deadman: float = DEADMAN,
         imu_csv: Path | None = None,
+        sensorlogger: bool = False,
     ) -> None:
         if not deadman > 0:
             raise ValueError(f"--deadman must be positive, got {deadman}")
@@ -62,6 +65,7 @@ class PhoneTeleop:
         self.context = server_context(cert, key)
         self.link = PhoneLink(ImuRecorder(imu_csv) if imu_csv is not None else None)
         self.server: PhoneServer | None = None
+        self.push = SensorLoggerPush(self.link) if sensorlogger else None
 
     @classmethod
     def from_args(cls, args: argparse.Namespace, model: RobotModel) -> PhoneTeleop:
@@ -75,13 +79,17 @@ class PhoneTeleop:
             raise ValueError("--lan: this machine has no LAN IPv4 address")
         host = lan[0] if lan else "127.0.0.1"
         cert, key = (args.cert, args.key) if args.cert is not None else ensure_certificate()
-        return cls(model, token, cert, key, host, args.port, args.deadman, imu_csv_path(args.log))
+        sensorlogger = args.source == "sensorlogger"
+        return cls(
+            model, token, cert, key, host, args.port, args.deadman, imu_csv_path(args.log), sensorlogger
+        )
 
     @property
     def url(self) -> str:
         name = "localhost" if self.host == "127.0.0.1" else self.host
         port = self.server.port if self.server is not None else self.port
-        return f"https://{name}:{port}/?token={self.token}"
+        path = "push" if self.push is not None else ""
+        return f"https://{name}:{port}/{path}?token={self.token}"
 
     def make_source(self, q: np.ndarray) -> LivePhone:
         """The source for start configuration ``q`` [rad] (rebuilt by the session on stop)."""
@@ -103,9 +111,11 @@ class PhoneTeleop:
             ssl_context=self.context,
             host=self.host,
             port=self.port,
+            push=self.push,
         )
         self.server.start()
-        print(f"open on the phone: {self.url}", flush=True)
+        what = "Sensor Logger's HTTP push URL" if self.push is not None else "open on the phone"
+        print(f"{what}: {self.url}", flush=True)
         print_qr(self.url)
 
     def stop(self) -> str:
