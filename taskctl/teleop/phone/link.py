@@ -131,7 +131,7 @@ class LivePhone:
         self.link = link
         self.deadman = deadman
         pipeline = pipeline or Pipeline(PipelineConfig(sample_period=LIVE_SAMPLE_PERIOD))
-        self.clutch = HoldClutch(pipeline, start)
+        self.imu = HoldClutch(pipeline, start)
         self._validator = SampleValidator(pipeline.config.limits)
         self.xr = XrMapping(start)
         self._last: Reference | None = None
@@ -149,9 +149,9 @@ class LivePhone:
                 if reason is not None:  # never fed nor recorded: live and replay see the same samples
                     self.link.drops[f"sample_{reason}"] += 1
                     continue
-                if not self.clutch.holding and self._last is not None:  # after WebXR poses: from there
-                    self.clutch.held_pose = self._last.pose
-                reference = self.clutch.update(sample, hold)
+                if not self.imu.holding and self._last is not None:  # after WebXR poses: from there
+                    self.imu.held_pose = self._last.pose
+                reference = self.imu.update(sample, hold)
                 if self.link.recorder is not None:
                     self.link.recorder.write(sample, hold)
             else:
@@ -160,7 +160,7 @@ class LivePhone:
                 reference = self.xr.update(sample, hold)
             if reference is not None:
                 self._last = reference
-            if self._stalled and (self.clutch.holding or self.xr.holding):
+            if self._stalled and (self.imu.holding or self.xr.holding):
                 self._stalled = self.link.stalled = False
         if rows and self.link.recorder is not None:
             self.link.recorder.flush()
@@ -171,7 +171,7 @@ class LivePhone:
             not self.link.connected or last is None or time.monotonic() - last > self.deadman
         ):
             self._stalled = self.link.stalled = self._need_release = True
-            self.clutch.release()
+            self.imu.release()
             self.xr.release()
         return None if self._stalled else self._last
 
@@ -181,8 +181,8 @@ class LivePhone:
         return f"hold {state} for Sensor Logger pushes (the page has its own hold button)"
 
     def calibrate(self, ee_pose: pin.SE3) -> str:
-        self.clutch.release()
-        self.clutch.anchor(ee_pose)
+        self.imu.release()
+        self.imu.anchor(ee_pose)
         self.xr.anchor(ee_pose)
         if self._last is not None:
             self._last = Reference(self._last.t, pin.SE3(ee_pose))

@@ -46,7 +46,7 @@ SOCKET_ERROR = "socket_error"
 PAGE_HEADERS = {
     "Cache-Control": "no-store",
     "Content-Security-Policy": "default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; "
-    "connect-src 'self'; img-src 'self'",
+    "connect-src 'self' wss:; img-src 'self'",  # (older Safari: 'self' alone does not cover wss:)
     "Permissions-Policy": "accelerometer=(self), gyroscope=(self), magnetometer=(self), "
     "xr-spatial-tracking=(self)",
     "Referrer-Policy": "no-referrer",
