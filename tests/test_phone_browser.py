@@ -139,7 +139,8 @@ def test_robot_follows_the_phone_while_held_and_stops_on_release(rig: PhoneRig, 
     assert 0.25 < turn @ axis < 0.7  # ≈ 0.5 rad in the 1 s held
     held_ref = Rotation.from_quat(read_joint_log(rig.log_path).ref_quat[-1][[1, 2, 3, 0]]).as_matrix()
     ref_turn = pin.log3(held_ref @ before.rotation.T)  # the reference turned about the gripper's z …
-    assert 0.3 < ref_turn @ axis < 0.7 and np.linalg.norm(ref_turn - (ref_turn @ axis) * axis) < 0.05
+    # (off the axis: VQF's tilt settling from the first test's slightly tilted specific force)
+    assert 0.3 < ref_turn @ axis < 0.7 and np.linalg.norm(ref_turn - (ref_turn @ axis) * axis) < 0.1
     # … and the arm followed it (within the standard stack's steady orientation error here, ≈ 0.1 rad)
     assert np.linalg.norm(turn - (turn @ axis) * axis) < 0.15
     assert released < settled
@@ -174,6 +175,7 @@ def test_closing_the_page_holds_the_robot_within_the_deadman(rig: PhoneRig, phon
 
 
 def test_the_recorded_imu_csv_replays_to_the_logged_references(rig: PhoneRig) -> None:
+    log = read_joint_log(rig.log_path)  # first the log, then the recording (which is then ahead of it)
     rows = _imu_rows(rig)
     assert len(rows) > 100 and set(rows[:, -1]) == {0.0, 1.0}
     replay = Replay.from_file(rig.imu_path, _ee(baxter.neutral()))
@@ -182,7 +184,6 @@ def test_the_recorded_imu_csv_replays_to_the_logged_references(rig: PhoneRig) ->
     poses = np.array(
         [np.concatenate([r.pose.translation, Rotation.from_matrix(r.pose.rotation).as_quat()]) for r in refs]
     )
-    log = read_joint_log(rig.log_path)
     ok = (log.status == "ok") & (log.state == "running")
     # every IMU reference the live session tracked is one the replay produces (the log's 10 digits)
     for position, quat in zip(log.ref_pos[ok], log.ref_quat[ok], strict=True):
