@@ -23,6 +23,7 @@ BENCH: dict[str, tuple[str, str]] = {
     "track": ("benchmarks.track", "scenarios x solvers tracking benchmark on the MuJoCo Baxter"),
     "sweep": ("benchmarks.sweep", "the tracking benchmark over a grid of stack and solver parameters"),
     "estimate": ("benchmarks.estimate", "orientation and translation accuracy on BROAD trials"),
+    "phone": ("benchmarks.phone", "live phone path on loopback: page-to-command latency, loss, server CPU"),
 }
 
 
