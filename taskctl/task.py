@@ -12,6 +12,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from taskctl.model import RobotModel
 
@@ -136,25 +137,46 @@ def check_rows(name: str, rows: Rows, n: int, *, closed_form: bool = False) -> N
     shapes, a non-finite matrix entry, a NaN or crossed bound (``lower > upper``), a bound that no value
     meets (``lower = +inf`` or ``upper = -inf``); with ``closed_form`` (for solvers that read them) also an
     activation or reference of the wrong shape or not finite."""
-    A, lower, upper = (np.asarray(v) for v in (rows.A, rows.lower, rows.upper))
+    A, lower, upper = rows.A, rows.lower, rows.upper
     m = A.shape[0] if A.ndim == 2 else -1
     if A.shape != (m, n) or lower.shape != (m,) or upper.shape != (m,):
         shapes = f"A{A.shape}, lower{lower.shape}, upper{upper.shape}"
         raise TaskError(f"{name}: rows of shapes {shapes} for {n} joints")
+    given = (("activation", rows.activation), ("reference", rows.reference)) if closed_form else ()
+    metadata = [(label, value) for label, value in given if value is not None]
+    if _valid(A, lower, upper) and all(value.shape == (m,) and _all_finite(value) for _, value in metadata):
+        return
     if not np.isfinite(A).all():
         raise TaskError(f"{name}: non-finite entries in A")
-    if np.isnan(lower).any() or np.isnan(upper).any():
-        raise TaskError(
-            f"{name}: NaN bounds at rows {np.flatnonzero(np.isnan(lower) | np.isnan(upper)).tolist()}"
-        )
+    nan = np.isnan(lower) | np.isnan(upper)
+    if nan.any():
+        raise TaskError(f"{name}: NaN bounds at rows {np.flatnonzero(nan).tolist()}")
     crossed = lower > upper
     if crossed.any():
         raise TaskError(f"{name}: crossed bounds (lower > upper) at rows {np.flatnonzero(crossed).tolist()}")
     if (lower == np.inf).any() or (upper == -np.inf).any():
         raise TaskError(f"{name}: a row with lower = +inf or upper = -inf cannot be met")
-    for label, value in (("activation", rows.activation), ("reference", rows.reference)) * closed_form:
-        if value is not None and (np.shape(value) != (m,) or not np.isfinite(value).all()):
+    for label, value in metadata:
+        if value.shape != (m,) or not _all_finite(value):
             raise TaskError(f"{name}: {label} must be {m} finite values")
+
+
+@njit(cache=True)
+def _valid(A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
+    """Every entry of A finite, and ``lower ≤ upper`` row by row with ``lower < +inf`` and ``upper > −inf``
+    (NaN fails); compiled: the solvers check every task's rows at every tick."""
+    if not np.isfinite(A).all():
+        return False
+    for i in range(lower.shape[0]):
+        if not (lower[i] <= upper[i] and lower[i] < np.inf and upper[i] > -np.inf):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _all_finite(values: np.ndarray) -> bool:
+    """Every entry finite (compiled)."""
+    return np.isfinite(values).all()
 
 
 def failure_reason(exc: Exception) -> str:

@@ -166,12 +166,14 @@ class PoseFollower(ClosedFormSolver):
             return qdot
         n = state.model.nq
         rows = [_checked(task, state, n) for task in self.constraints]
-        A = np.vstack([r.A for r in rows])
+        if len(rows) == 1:
+            A, lower, upper = rows[0].A, rows[0].lower, rows[0].upper
+        else:
+            A = np.vstack([r.A for r in rows])
+            lower, upper = np.concatenate([r.lower for r in rows]), np.concatenate([r.upper for r in rows])
         if self.locked_joints:
             A = A.copy()
             A[:, [state.model.joint_names.index(name) for name in self.locked_joints]] = 0.0
-        lower = np.concatenate([r.lower for r in rows])
-        upper = np.concatenate([r.upper for r in rows])
         return keep_rows(qdot, A, lower, upper)
 
 

@@ -166,20 +166,17 @@ class IcatLevel:
         """Activate fully, with the crossed bound as reference, every inequality row that ``qdot`` takes
         more than :data:`ENFORCE_TOLERANCE` outside its bounds and that is not enforced yet. True when a row
         was (the level must be resolved again)."""
-        value = self.A @ qdot
-        below = value < self.lower - ENFORCE_TOLERANCE
-        above = value > self.upper + ENFORCE_TOLERANCE
-        crossed = (below | above) & (self.lower < self.upper)
-        if self.enforced is not None:
-            crossed &= ~self.enforced
-        if not crossed.any():
+        enforced = _NONE_ENFORCED if self.enforced is None else self.enforced
+        found, crossed = _crossed(self.A, qdot, self.lower, self.upper, enforced, ENFORCE_TOLERANCE)
+        if not found:
             return False
         if self.enforced is None:  # (the arrays may be a task's own, read-only)
-            self.enforced = np.zeros(len(value), dtype=bool)
+            self.enforced = np.zeros(len(self.lower), dtype=bool)
             self.activation, self.reference = self.activation.copy(), self.reference.copy()
+        value = self.A @ qdot
+        below = value < self.lower
         self.activation[crossed] = 1.0
-        self.reference[below & crossed] = self.lower[below & crossed]
-        self.reference[above & crossed] = self.upper[above & crossed]
+        self.reference[crossed] = np.where(below, self.lower, self.upper)[crossed]
         self.enforced |= crossed
         return True
 
@@ -192,6 +189,30 @@ class IcatLevel:
         at_bound = np.minimum(np.abs(below), np.abs(above)) <= 1e-9
         active = int(np.count_nonzero(at_bound & (self.lower < self.upper)))
         return float(self.weight @ excess**2), float(excess.max()), active
+
+
+_NONE_ENFORCED = np.zeros(0, dtype=np.bool_)
+
+
+@njit(cache=True)
+def _crossed(
+    A: np.ndarray, qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray, enforced: np.ndarray, tol: float
+) -> tuple[bool, np.ndarray]:
+    """Whether any, and which, inequality rows (``lower < upper``) ``qdot`` takes more than ``tol`` outside
+    their bounds among those not ``enforced`` (empty: none is); compiled: every level is checked at every
+    tick."""
+    m, n = A.shape
+    crossed = np.zeros(m, dtype=np.bool_)
+    found = False
+    for i in range(m):
+        if not lower[i] < upper[i] or (enforced.shape[0] > 0 and enforced[i]):
+            continue
+        value = 0.0
+        for j in range(n):
+            value += A[i, j] * qdot[j]
+        if value < lower[i] - tol or value > upper[i] + tol:
+            crossed[i] = found = True
+    return found, crossed
 
 
 def _checked_rows(task: Task, state: State, n: int) -> Rows:
