@@ -50,8 +50,8 @@ class Rows:
         lower, upper: m bounds (equal for equality rows; ±inf for a free side).
         activation: m values in [0, 1] or None. None (the default of :meth:`inequality`) lets each solver
             derive it from the bounds: iCAT activates an inequality row exactly while its bound would be
-            crossed. A task may give its own (iCAT's raised cosine of a band): iCAT then blends the row in
-            with it, and still enforces the bounds. 1 for equality rows.
+            crossed. A task may give its own (iCAT's raised cosine of a band): iCAT then follows it as
+            given (the task states its iCAT law). 1 for equality rows.
         reference: m desired values of ``A @ qdot`` for iCAT's active rows, or None (derived: ``lower`` for
             an equality row; for an inequality row the bound it would cross). A task that gives its own
             activation gives its reference too (e.g. the rate back toward a safe band).

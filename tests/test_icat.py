@@ -272,3 +272,28 @@ def test_level_reports_are_those_of_their_own_solve(arm) -> None:
     rows = task.rows(make_state(model, q0))
     expected = np.sum((rows.A @ second.qdot - rows.reference) ** 2)
     assert second.levels[1].residual == pytest.approx(expected, rel=1e-9)
+
+
+def test_only_rows_left_to_the_solver_are_enforced() -> None:
+    # a row without its own activation is enforced at the bound that the command crosses; a task's own
+    # activation (its iCAT law) is followed as given
+    model = baxter.load("left")
+    state = make_state(model, baxter.neutral("left"))
+    A = np.eye(7)[:1]
+
+    class Left(FixedRows):
+        def rows(self, state: State) -> Rows:
+            return Rows.inequality(A, -np.inf, 0.1)
+
+    class Own(FixedRows):
+        def rows(self, state: State) -> Rows:
+            return Rows(A, np.array([-np.inf]), np.array([0.1]), np.zeros(1), np.zeros(1))
+
+    push = FixedRows(name="push", A=A, b=np.array([0.5]))  # asks s0 for 0.5 rad/s
+    held = ICAT(Stack([[Left(name="left")], [push]])).solve(state)
+    assert held.ok and held.qdot[0] == pytest.approx(0.1, abs=1e-9)
+    free = ICAT(Stack([[Own(name="own")], [push]])).solve(state)
+    assert free.ok and free.qdot[0] == pytest.approx(0.5, abs=1e-6)  # its activation 0: not blended in
+    level = IcatLevel.of([(Left(name="left"), 1.0)], state)
+    assert not level.activation.any() and level.enforce(np.full(7, 0.5))
+    assert level.activation[0] == 1.0 and level.reference[0] == 0.1 and not level.enforce(np.full(7, 0.5))

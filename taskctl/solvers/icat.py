@@ -18,10 +18,12 @@ where the scaled command stays within 0.15 m and 0.20 m, like the HQP. The top-l
 the joints out of their limit band, so the clamp rarely binds.
 
 Inequality tasks enter through their ``reference`` (the rate back toward their valid region) and their
-activation (0 in the valid region), as in the paper, where the task gives them. Whether or not it does, an
-inequality row that the command would cross is then enforced: activated fully at the crossed bound, and the
-levels from its own one resolved again (:meth:`ICAT.command`), so every row of the stack is honoured
-(before the final scaling and clamp into the hard bounds); no QP is solved.
+activation (0 in the valid region), as in the paper, where the task gives them: such a task states its iCAT
+law (the joint-limit band's raised cosine), which is followed as it is. The rows of a task that leaves
+them to the solver (``Rows.inequality``, a user's task) are inactive until the command would cross one: it
+is then enforced, activated fully at the crossed bound, and the levels from its own one are resolved again
+(:meth:`ICAT.command`), so such a row holds (before the final scaling and clamp into the hard bounds); no QP
+is solved.
 """
 
 from __future__ import annotations
@@ -120,7 +122,12 @@ ENFORCE_TOLERANCE = 1e-9
 class IcatLevel:
     """A level's task rows stacked for iCAT: ``lower ≤ A·qdot ≤ upper`` with per-row weights, activations
     (clipped to [0, 1]) and references (see :class:`~taskctl.task.Rows` for those a task leaves to the
-    solver), and which inequality rows :meth:`enforce` has activated at their bound."""
+    solver).
+
+    ``settled`` marks the rows that :meth:`enforce` leaves as they are: those whose task gave its own
+    activation (its iCAT law, e.g. the joint-limit band's raised cosine: the task states how it is blended
+    in) and those already enforced; None when no row is settled, :data:`ALL_SETTLED` when every one is.
+    """
 
     A: np.ndarray
     lower: np.ndarray
@@ -128,7 +135,8 @@ class IcatLevel:
     activation: np.ndarray
     reference: np.ndarray
     weight: np.ndarray
-    enforced: np.ndarray | None = None
+    settled: np.ndarray | None = None
+    _copied: bool = False
 
     @classmethod
     def of(cls, level: LevelTasks, state: State) -> IcatLevel:
@@ -140,10 +148,17 @@ class IcatLevel:
         """
         n = state.model.nq
         rows = [(_checked_rows(task, state, n), weight) for task, weight in level]
+        given = [r.activation is not None for r, _ in rows]
+        if all(given):
+            settled = ALL_SETTLED
+        elif any(given):
+            settled = np.concatenate([np.full(r.m, own) for (r, _), own in zip(rows, given, strict=True)])
+        else:
+            settled = None
         if len(rows) == 1:
             ((r, weight),) = rows
             activation, reference = _activation_reference(r)
-            return cls(r.A, r.lower, r.upper, _unit(activation), reference, _weights(r.m, weight))
+            return cls(r.A, r.lower, r.upper, _unit(activation), reference, _weights(r.m, weight), settled)
         pairs = [_activation_reference(r) for r, _ in rows]
         return cls(
             np.vstack([r.A for r, _ in rows]),
@@ -152,6 +167,7 @@ class IcatLevel:
             _unit(np.concatenate([activation for activation, _ in pairs])),
             np.concatenate([reference for _, reference in pairs]),
             np.concatenate([_weights(r.m, weight) for r, weight in rows]),
+            settled,
         )
 
     def resolve(
@@ -164,20 +180,23 @@ class IcatLevel:
 
     def enforce(self, qdot: np.ndarray) -> bool:
         """Activate fully, with the crossed bound as reference, every inequality row that ``qdot`` takes
-        more than :data:`ENFORCE_TOLERANCE` outside its bounds and that is not enforced yet. True when a row
+        more than :data:`ENFORCE_TOLERANCE` outside its bounds and that is not ``settled``. True when a row
         was (the level must be resolved again)."""
-        enforced = _NONE_ENFORCED if self.enforced is None else self.enforced
-        found, crossed = _crossed(self.A, qdot, self.lower, self.upper, enforced, ENFORCE_TOLERANCE)
+        settled = self.settled
+        if settled is ALL_SETTLED:
+            return False
+        skip = _NONE_SETTLED if settled is None else settled
+        found, crossed = _crossed(self.A, qdot, self.lower, self.upper, skip, ENFORCE_TOLERANCE)
         if not found:
             return False
-        if self.enforced is None:  # (the arrays may be a task's own, read-only)
-            self.enforced = np.zeros(len(self.lower), dtype=bool)
+        if not self._copied:  # (the arrays may be a task's own, read-only)
+            self.settled = np.zeros(len(self.lower), dtype=bool) if settled is None else settled.copy()
             self.activation, self.reference = self.activation.copy(), self.reference.copy()
-        value = self.A @ qdot
-        below = value < self.lower
+            self._copied = True
+        below = self.A @ qdot < self.lower
         self.activation[crossed] = 1.0
         self.reference[crossed] = np.where(below, self.lower, self.upper)[crossed]
-        self.enforced |= crossed
+        self.settled |= crossed
         return True
 
     def evaluate(self, qdot: np.ndarray) -> tuple[float, float, int]:
@@ -191,21 +210,23 @@ class IcatLevel:
         return float(self.weight @ excess**2), float(excess.max()), active
 
 
-_NONE_ENFORCED = np.zeros(0, dtype=np.bool_)
+_NONE_SETTLED = np.zeros(0, dtype=np.bool_)
+#: ``IcatLevel.settled`` of a level whose every task gives its own activation.
+ALL_SETTLED = np.ones(0, dtype=np.bool_)
 
 
 @njit(cache=True)
 def _crossed(
-    A: np.ndarray, qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray, enforced: np.ndarray, tol: float
+    A: np.ndarray, qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray, settled: np.ndarray, tol: float
 ) -> tuple[bool, np.ndarray]:
     """Whether any, and which, inequality rows (``lower < upper``) ``qdot`` takes more than ``tol`` outside
-    their bounds among those not ``enforced`` (empty: none is); compiled: every level is checked at every
+    their bounds among those not ``settled`` (empty: none is); compiled: every level is checked at every
     tick."""
     m, n = A.shape
     crossed = np.zeros(m, dtype=np.bool_)
     found = False
     for i in range(m):
-        if not lower[i] < upper[i] or (enforced.shape[0] > 0 and enforced[i]):
+        if not lower[i] < upper[i] or (settled.shape[0] > 0 and settled[i]):
             continue
         value = 0.0
         for j in range(n):
