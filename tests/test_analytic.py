@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -13,6 +15,7 @@ from taskctl.solvers import Analytic6Dof
 from taskctl.solvers.analytic import BETA_ANALYTIC
 from taskctl.solvers.regpinv import bell
 from taskctl.stack import Stack
+from taskctl.task import Constraint, Rows, State
 from tasks import FramePose, JointVelocityLimits, standard_stack
 
 
@@ -85,3 +88,29 @@ def test_bad_input_and_configuration() -> None:
     two_arms.task(TASK).set_target_from_model(both)
     failed = Analytic6Dof(two_arms).solve(make_state(both, np.zeros(14)))
     assert failed.status is Status.FAILED and "6×6" in failed.message
+
+
+def test_a_held_constraint_row_leaves_the_pose_to_the_other_joints() -> None:
+    # s1 may not move up (a user constraint holding it): analytic6 then tracks the pose with the four other
+    # free joints, in the least-squares sense (oracle: lstsq over those joints, s1 at its bound, e0 locked)
+    @dataclass(eq=False)
+    class HoldS1(Constraint):
+        def rows(self, state: State) -> Rows:
+            return Rows.inequality(np.eye(7)[1:2], -np.inf, 0.0)
+
+    model = baxter.load("left")
+    q0 = baxter.neutral("left")
+    model.update(q0)
+    pose = FramePose("left_gripper")
+    stack = Stack([[HoldS1(), pose]])
+    target = model.frame_pose("left_gripper")
+    pose.set_target(pin.SE3(target.rotation, target.translation + [0.0, 0.0, -0.004]))
+    state = make_state(model, q0)
+    free = Analytic6Dof(stack).command(state)
+    assert free[1] > 1e-4  # unconstrained, s1 would move up
+    qdot = Analytic6Dof(stack).solve(state).qdot
+    assert qdot[1] == pytest.approx(0.0, abs=1e-9) and qdot[2] == 0.0
+    J = model.frame_jacobian("left_gripper")
+    others = [0, 3, 4, 5, 6]
+    expected = np.linalg.lstsq(J[:, others], pose.rows(state).lower, rcond=None)[0]
+    np.testing.assert_allclose(qdot[others], expected, atol=1e-6)

@@ -65,7 +65,21 @@ class Analytic6Dof(PoseFollower):
             raise ValueError(f"analytic6 needs 6×6 once {self.locked_joint} is locked, got {J6.shape}")
         qdot = np.zeros(len(names))
         qdot[free] = damped_pinv(J6, self.beta) @ rows.lower  # (the desired twist)
+        self._pose = (J6, rows.lower, free)
         return qdot
+
+    def within(self, qdot: np.ndarray, held: np.ndarray, state: State) -> np.ndarray:
+        """The pose task's damped least squares over the free joints' motions that keep the ``held``
+        constraint rows at their values: ``x = x₀ + N·(J·N)^#·(v − J·x₀)``, N the null-space projector of
+        the held rows (free joints only)."""
+        J6, twist, free = self._pose
+        x0, H = qdot[free], held[:, free]
+        gram = H @ H.T
+        gram[np.diag_indices_from(gram)] += 1e-12 * (1.0 + np.trace(gram))
+        N = np.eye(len(free)) - H.T @ np.linalg.solve(gram, H)
+        result = qdot.copy()
+        result[free] = x0 + N @ (damped_pinv(J6 @ N, self.beta) @ (twist - J6 @ x0))
+        return result
 
 
 @lru_cache(maxsize=8)

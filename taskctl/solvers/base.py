@@ -174,7 +174,15 @@ class PoseFollower(ClosedFormSolver):
         if self.locked_joints:
             A = A.copy()
             A[:, [state.model.joint_names.index(name) for name in self.locked_joints]] = 0.0
-        return keep_rows(qdot, A, lower, upper)
+        kept, held = hold_rows(qdot, A, lower, upper)
+        if not held.any():
+            return kept
+        return keep_rows(self.within(kept, A[held], state), A, lower, upper)
+
+    def within(self, qdot: np.ndarray, held: np.ndarray, state: State) -> np.ndarray:
+        """The command re-solved in the null space of the constraint rows ``held`` at their bounds (which
+        ``qdot`` meets), as far as the solver can; ``qdot`` itself by default."""
+        return qdot
 
 
 def _why(task: Task, selected: str | None) -> str:
@@ -203,7 +211,15 @@ KEEP_TOLERANCE = 1e-9
 
 
 def keep_rows(qdot: np.ndarray, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """``qdot`` moved the least (Euclidean norm) so that ``lower ≤ A·qdot ≤ upper`` holds row by row [rad/s].
+    """``qdot`` moved the least (Euclidean norm) so that ``lower ≤ A·qdot ≤ upper`` holds row by row [rad/s]
+    (see :func:`hold_rows`)."""
+    return hold_rows(qdot, A, lower, upper)[0]
+
+
+def hold_rows(
+    qdot: np.ndarray, A: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`keep_rows` and the mask of the rows it holds at a bound.
 
     Active set: the rows outside their bounds are held at the crossed bound by the least-norm correction of
     the current command, then the remaining rows are checked again; at most one pass per row. A zero column
@@ -223,7 +239,7 @@ def keep_rows(qdot: np.ndarray, A: np.ndarray, lower: np.ndarray, upper: np.ndar
         gram = Ah @ Ah.T
         gram[np.diag_indices_from(gram)] += 1e-12 * (1.0 + np.trace(gram))
         qdot = qdot + Ah.T @ np.linalg.solve(gram, target[held] - Ah @ qdot)
-    return qdot
+    return qdot, held
 
 
 def pose_rows(task: Task, state: State) -> Rows:
