@@ -124,3 +124,14 @@ def test_unknown_solver_is_rejected() -> None:
 def test_a_scenario_without_its_data_is_a_noted_skip(tmp_path) -> None:
     result = run_job(Job("phone", "hqp", options=ScenarioOptions(data_dir=str(tmp_path))))
     assert result.skipped and "absent" in result.note and not result.series
+
+
+@pytest.mark.slow
+def test_self_collision_keeps_the_hqp_out_and_lets_jtranspose_through() -> None:
+    """The HQP keeps d_s (kinematic, where the command is the state); the Jacobian transpose has no use for
+    inequality rows and drives the gripper into the torso; both track the free part of the reference."""
+    hqp = run_job(Job("self-collision", "hqp", kinematic=True)).metrics
+    assert hqp["penetrations"] == 0 and hqp["min_distance_m"] >= 0.01 - 1e-5
+    assert hqp["pos_err_free_rms_m"] < 2e-3 < hqp["pos_err_max_m"]  # (the torso stops it)
+    through = run_job(Job("self-collision", "jtranspose", kinematic=True)).metrics
+    assert through["penetrations"] > 100 and through["min_distance_m"] < -0.01
