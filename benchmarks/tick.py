@@ -1,6 +1,7 @@
 """``taskctl bench tick``: time one control tick (model update + task rows + solve) per solver configuration.
 
-The standard stack (hard position and velocity limits; level 0 ``JointLimitTask``; level 1 ``FramePose`` of
+The standard stack (hard position and velocity limits; level 0 ``JointLimitTask`` and
+``SelfCollisionAvoidance`` (``hqp-daqp-no-collision``: without it); level 1 ``FramePose`` of
 ``left_gripper`` following a moving target; level 2 ``Posture`` + ``MinJointVelocity``) on the Baxter left arm
 is timed with every HQP backend and against mink's closest equivalent (FrameTask + PostureTask +
 ConfigurationLimit + VelocityLimit, daqp, on the MuJoCo left arm). A scaling sweep times the HQP (daqp) with
@@ -172,6 +173,10 @@ def configurations(ticks: int) -> dict[str, Config]:
     for backend in ("daqp", "proxqp", "osqp"):
         configs[f"hqp-{backend}"] = standard(backend=backend)
     configs["hqp-daqp-qp-only"] = standard(closed_form=False)
+    no_collision = baxter.load("left")  # (the standard stack's SelfCollisionAvoidance left out: its cost)
+    configs["hqp-daqp-no-collision"] = hqp_tick(
+        no_collision, standard_stack(no_collision, collision=False), trajectory
+    )
     configs["mink-daqp"] = mink_tick(baxter.load("left"), trajectory)
     for levels in range(1, 7):
         left = baxter.load("left")

@@ -108,7 +108,7 @@ class SelfCollisionAvoidance(Task):
     def rows(self, state: State) -> Rows:
         """One velocity-damper row per pair closer than ``d_i`` (see the class docstring)."""
         candidates, d, normal, p_a, p_b = self._query(state, self.influence_distance)
-        if candidates.size == 0:
+        if candidates.size == 0 or d.min() >= self.influence_distance:
             return self._no_rows
         joints = self._broad.pair_joints[candidates]
         J = self.model.data.J.reshape(6, -1)  # (a 1-joint model's is given as a vector)
@@ -146,20 +146,23 @@ class SelfCollisionAvoidance(Task):
             candidates = self._broad.candidates(model.data, below)
         except ValueError as exc:
             raise ValueError(f"{self.name}: {exc}") from None
-        k = candidates.size
-        d, normal, p_a, p_b = np.empty(k), np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
-        if k == 0:
-            return candidates, d, normal, p_a, p_b
-        geometry, data = self._geometry, self._data
-        pin.updateGeometryPlacements(model.model, model.data, geometry, data)
-        for i, pair in enumerate(candidates.tolist()):
-            result = pin.computeDistance(geometry, data, pair)
-            d[i] = result.min_distance
-            normal[i], p_a[i], p_b[i] = result.normal, result.getNearestPoint1(), result.getNearestPoint2()
-        if not math.isfinite(d.sum() + normal.sum() + p_a.sum() + p_b.sum()):
-            bad = candidates[~np.isfinite(d + normal.sum(axis=1) + p_a.sum(axis=1) + p_b.sum(axis=1))]
-            names = [self.pair_names[j] for j in bad]
-            raise ValueError(f"{self.name}: non-finite distance for pairs {names}")
+        found = np.empty((candidates.size, 10))  # per candidate: d, normal, p_a, p_b
+        if candidates.size:
+            geometry, data = self._geometry, self._data
+            pin.updateGeometryPlacements(model.model, model.data, geometry, data)
+            for row, pair in zip(found, candidates.tolist(), strict=True):
+                result = pin.computeDistance(geometry, data, pair)
+                row[0] = result.min_distance
+                row[1:4], row[4:7], row[7:] = (
+                    result.normal,
+                    result.getNearestPoint1(),
+                    result.getNearestPoint2(),
+                )
+            if not math.isfinite(found.sum()):
+                bad = candidates[~np.isfinite(found.sum(axis=1))]
+                names = [self.pair_names[j] for j in bad]
+                raise ValueError(f"{self.name}: non-finite distance for pairs {names}")
+        d, normal, p_a, p_b = found[:, 0], found[:, 1:4], found[:, 4:7], found[:, 7:]
         return candidates, d, normal, p_a, p_b
 
 
@@ -184,6 +187,7 @@ class _BroadPhase:
             self._boxes[g, 3] = (*half, np.linalg.norm(half))
         self._joints = np.unique(joints[joints > 0])
         """The moving joints (Pinocchio ids) that carry geometry; slot 0 of the placements is the base."""
+        self._slots = list(enumerate(self._joints.tolist(), start=1))
         self._slot = np.searchsorted(self._joints, joints) + 1
         self._slot[joints == 0] = 0
         self._pairs = pairs
@@ -202,7 +206,7 @@ class _BroadPhase:
     def candidates(self, data: pin.Data, below: float) -> np.ndarray:
         """Indices of the pairs whose bound is below ``below`` [m] (joint placements from ``data``)."""
         placements, oMi = self._placements, data.oMi
-        for i, joint in enumerate(self._joints.tolist(), start=1):
+        for i, joint in self._slots:
             placements[i] = oMi[joint].homogeneous[:3]
         found = self._found
         count = _broad_phase(placements, self._slot, self._boxes, self._pairs, below, self._world, found)
