@@ -13,7 +13,7 @@ from benchmarks import tick
 from robots import baxter
 from taskctl.cli import main
 
-NAMES = {"hqp-daqp", "hqp-proxqp", "hqp-osqp", "mink-daqp", "dof-7", "dof-14"} | {
+NAMES = {"hqp-daqp", "hqp-daqp-no-collision", "hqp-proxqp", "hqp-osqp", "mink-daqp", "dof-7", "dof-14"} | {
     f"levels-{k}" for k in range(1, 7)
 }
 
