@@ -163,8 +163,12 @@ def test_readme_example_tracks_a_moving_target() -> None:
 
 unit = st.floats(0.0, 1.0)
 small = st.floats(-1.0, 1.0)
-STACK = standard_stack(ARM)
+# Without self-collision avoidance: a uniform random q is often deep inside the torso, where the collision
+# rows (not only the limits) bound qdot; test_random_self_penetrating_states_give_clean_commands covers those.
+STACK = standard_stack(ARM, collision=False)
 CONTROLLER = Controller(STACK, HQP(STACK), ARM)
+COLLIDING = standard_stack(ARM)
+COLLIDING_CONTROLLER = Controller(COLLIDING, HQP(COLLIDING), ARM)
 
 
 @PROPERTIES
@@ -209,3 +213,20 @@ def test_a_reachable_target_is_tracked_exactly(position: list[float], direction:
     rounding = 1e-8 * (1.0 + np.linalg.norm(step.qdot))
     tolerance = rounding + 2.0 * damping / sigma_min**2 * np.linalg.norm(twist)
     assert np.linalg.norm(J @ step.qdot - twist) <= tolerance
+
+
+@PROPERTIES
+@given(st.lists(unit, min_size=7, max_size=7), st.floats(1e-3, 0.05))
+def test_random_self_penetrating_states_give_clean_commands(position: list[float], dt: float) -> None:
+    """With the standard stack's self-collision avoidance, from any q within the limits (often with the arm
+    inside the torso): finite commands within the limits, or a counted failure holding still."""
+    q = ARM.q_min + np.asarray(position) * (ARM.q_max - ARM.q_min)
+    ARM.update(q)
+    COLLIDING.task(FRAME).set_target(ARM.frame_pose("left_gripper"))
+    COLLIDING_CONTROLLER.reset()
+    for t in (0.0, dt):
+        step = COLLIDING_CONTROLLER.step(q, t)
+        assert np.all(np.isfinite(step.qdot)) and np.all(np.abs(step.qdot) <= ARM.v_max)
+        assert np.all(step.q_next >= ARM.q_min) and np.all(step.q_next <= ARM.q_max)
+        assert step.ok or not step.qdot.any()
+        q = step.q_next
