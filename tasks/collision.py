@@ -169,7 +169,7 @@ class SelfCollisionAvoidance(Task):
 class _BroadPhase:
     """Bounds from below on each pair's distance: each geometry is enclosed in its local AABB (a box in its
     own frame) and in that box's circumscribed sphere; a pair is at least as far apart as either box from the
-    other's sphere."""
+    other's sphere, and as the two boxes along any of their face normals."""
 
     def __init__(self, model: pin.Model, geometry: pin.GeometryModel, pairs: np.ndarray) -> None:
         objects = geometry.geometryObjects
@@ -252,9 +252,34 @@ def _broad_phase(
             _box_gap(world[b], boxes[b, 3], world[a], boxes[a, 3, 3]),
         )
         if bound < below:
+            bound = max(bound, _face_gap(world[a], boxes[a, 3], world[b], boxes[b, 3]))
+        if bound < below:
             found[count] = k
             count += 1
     return count
+
+
+@njit(cache=True)
+def _face_gap(box: np.ndarray, size: np.ndarray, other: np.ndarray, other_size: np.ndarray) -> float:
+    """The largest gap [m] between two boxes (world ``[R | centre]``, half extents ``size[:3]``) along the
+    face normals of either: their projections on each axis are intervals, and two sets at least that far apart
+    along a unit axis are at least that far apart (a separating-axis bound; negative: it proves nothing)."""
+    best = -np.inf
+    for side in range(2):
+        first, second = (box, other) if side == 0 else (other, box)
+        first_size, second_size = (size, other_size) if side == 0 else (other_size, size)
+        for axis in range(3):  # the first box's face normal R[:, axis]
+            centres = 0.0
+            reach = first_size[axis]
+            for r in range(3):
+                centres += first[r, axis] * (second[r, 3] - first[r, 3])
+            for c in range(3):
+                along = 0.0
+                for r in range(3):
+                    along += first[r, axis] * second[r, c]
+                reach += abs(along) * second_size[c]
+            best = max(best, abs(centres) - reach)
+    return best
 
 
 @njit(cache=True)
