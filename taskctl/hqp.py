@@ -20,7 +20,8 @@ Levels with zero damping get a 1e-12 floor so that the normal equations stay pos
 
 Per tick, the tasks' rows are copied into buffers laid out at the first solve (:mod:`taskctl.hqp_rows`), so
 the rows a task returns need only be valid until its next ``rows`` call. The closed-form numerics are
-compiled (:mod:`taskctl.hqp_kernels`); only a level that needs its QP builds it here, in numpy.
+compiled (:mod:`taskctl.hqp_kernels`), and so is the building of a level's QP (into a buffer kept per
+level); only the backend's call is made from here.
 """
 
 from __future__ import annotations
@@ -38,6 +39,8 @@ from taskctl.stack import Level, Stack
 from taskctl.task import Rows, State, Task
 
 _MIN_DAMPING = 1e-12
+_LAST_RESORT = "daqp"
+"""The backend tried after the fallback (see :class:`HQP`)."""
 _BOX_SLACK = 1e-5
 """How far [rad/s] the cascade's result may stray outside the hard-limit box before the solve fails.
 The command is clamped into the box in any case; a regularised backend retry (daqp's proximal retry) can
@@ -59,7 +62,15 @@ class HQP(Solver):
         closed_form: take the closed-form step whenever it is optimal (False: always call the backend).
         fallback: backend tried when a level's backend fails (degenerate or badly conditioned levels), or
             None. Its use is reported in ``Solution.message``. The default, native ``clarabel`` (interior
-            point, robust), costs ≈ 60-90 µs a level, ``qpsolvers:clarabel`` ≈ 0.6-0.9 ms.
+            point, robust), costs ≈ 60-90 µs a level, ``qpsolvers:clarabel`` ≈ 0.6-0.9 ms. After it (with
+            a fallback), native ``daqp`` is the last resort (its cold solve retries with proximal
+            regularisation). A fallback starts from a clean workspace (no warm start from another problem).
+
+    A level whose every backend fails is a reported, recoverable event: the cascade stops there and returns
+    the optimum of the levels above (feasible for the hard limits and for every higher level), with
+    ``Status.FAILED`` in the reports of that level and of the levels below and the reason in
+    ``Solution.message``; the Solution itself is OK (a safe command that keeps the higher priorities), so a
+    controller does not drop them for zero velocity.
     """
 
     def __init__(
@@ -78,9 +89,9 @@ class HQP(Solver):
         self.tolerance = tolerance
         self.rank_tolerance = rank_tolerance
         self.closed_form = closed_form
-        self._backends: list[list[Backend]] = [
-            [make_backend(name) for name in (backend, fallback) if name] for _ in stack.levels
-        ]
+        chain = [backend] if fallback is None else [backend, fallback, _LAST_RESORT]
+        names = list(dict.fromkeys(chain))  # (each once, in order)
+        self._backends: list[list[Backend]] = [[make_backend(name) for name in names] for _ in stack.levels]
         self._layout: RowLayout | None = None
         self._work: _Workspace | None = None  # (of the layout)
 
@@ -92,7 +103,7 @@ class HQP(Solver):
 
     def solve(self, state: State) -> Solution:
         """Joint velocities [rad/s] within the hard limits; a failed Solution (zero qdot) with the reason on
-        wrongly shaped or non-finite rows and on a backend failure."""
+        wrongly shaped or non-finite rows or bounds (a level whose backends all fail: see :class:`HQP`)."""
         start = time.perf_counter()
         n = state.model.nq
         try:
@@ -104,7 +115,7 @@ class HQP(Solver):
             return Solution.failed(n, self.name, str(exc), _elapsed_us(start))
         work = self._work
         qdot, times = np.empty(n), work.times
-        count, first = len(layout.levels), 0
+        count, first, unsolved = len(layout.levels), 0, None
         notes = []
         while True:
             k, clamp = kernels.run(
@@ -116,9 +127,10 @@ class HQP(Solver):
             used = self._qp_level(layout, work, k, k < count - 1)
             if used is None:
                 tried = ", ".join(b.name for b in self._backends[k])
-                return Solution.failed(
-                    n, self.name, f"level {k}: backend(s) {tried} failed", _elapsed_us(start)
-                )
+                notes.append(f"level {k}: backend(s) {tried} failed; the optimum of the levels above kept")
+                unsolved, clamp = k, kernels.finish(work.floats, work.ints, box_lo, box_hi, qdot)
+                times[k + 1 :] = 0.0
+                break
             if used > 0:
                 backends = self._backends[k]
                 notes.append(f"level {k}: {backends[0].name} failed, solved by {backends[used].name}")
@@ -129,6 +141,8 @@ class HQP(Solver):
             message = "no finite solution within the hard limits"
             return Solution.failed(n, self.name, message, _elapsed_us(start))
         reports = layout.reports(qdot, max(self.tolerance, 1e-7), times.tolist())
+        for report in reports[unsolved:] if unsolved is not None else ():
+            report.status = Status.FAILED
         return Solution(qdot, Status.OK, self.name, reports, _elapsed_us(start), "; ".join(notes))
 
     def _qp_level(self, layout: RowLayout, work: _Workspace, k: int, fix: bool) -> int | None:
@@ -137,6 +151,8 @@ class HQP(Solver):
         of the backend that solved it, None when every backend failed."""
         start = time.perf_counter()
         for used, backend in enumerate(self._backends[k]):
+            if used:
+                backend.reset()  # (a fallback's workspace holds another tick's problem)
             if work.qp_level(layout, k, backend, self.tolerance):
                 if fix:
                     args = (layout.buffer, layout.weights, layout.table, k, self.rank_tolerance)

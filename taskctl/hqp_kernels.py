@@ -149,7 +149,7 @@ def run(
         times[k] = _now_us(wi) - start
         if status == NEEDS_QP:
             return k, 0.0
-    return DONE, _finish(ws, wi, box_lo, box_hi, qdot)
+    return DONE, finish(ws, wi, box_lo, box_hi, qdot)
 
 
 @njit(cache=True)
@@ -167,7 +167,7 @@ def _begin(ws: np.ndarray, wi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarra
 
 
 @njit(cache=True)
-def _finish(ws: np.ndarray, wi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, out: np.ndarray) -> float:
+def finish(ws: np.ndarray, wi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, out: np.ndarray) -> float:
     """``out`` = ``x`` clamped into the box; returns the largest clamp [rad/s] (inf when x is not finite)."""
     x = views(ws, wi)[0]
     worst = 0.0

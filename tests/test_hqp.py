@@ -260,12 +260,13 @@ class BrokenBackend(Backend):
         return np.full(H.shape[0], np.nan), False
 
 
-def test_backend_failure_is_reported_not_raised() -> None:
+def test_a_level_whose_backends_all_fail_keeps_the_optimum_of_the_levels_above() -> None:
     hqp = HQP(two_level_conflict(), closed_form=False, fallback=None)
     hqp._backends[1] = [BrokenBackend()]
     solution = hqp.solve(state_for(3))
-    assert solution.status is Status.FAILED and "level 1" in solution.message
-    np.testing.assert_array_equal(solution.qdot, np.zeros(3))
+    assert solution.ok and "level 1: backend(s) broken failed" in solution.message
+    assert [report.status for report in solution.levels] == [Status.OK, Status.FAILED]
+    np.testing.assert_allclose(solution.qdot, [0.5, 0.0, 0.0], atol=1e-9)  # level 0's optimum, not zero
 
 
 def test_unknown_backend_name() -> None:

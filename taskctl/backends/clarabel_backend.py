@@ -20,19 +20,33 @@ class ClarabelBackend(Backend):
     (≈ 80 µs of the ≈ 150 µs of a fresh solve of an HQP level). The matrices are stored dense (every entry,
     zeros too) so that an update can replace all values.
 
+    The HQP's level QPs omit their objective's constant, which can be large (rows scaled up to 1e2 and
+    far from met): a relative duality gap of 1e-8 then left residuals 1e-3 (relative) above the optimum.
+    The gap is therefore asked to 1e-10 absolute and 1e-14 relative, and a solve that stalls short of that
+    but within the former tolerances (``AlmostSolved``, at the ``reduced`` tolerances) is accepted.
+
     Args:
-        tol: Clarabel's duality-gap (absolute and relative) and feasibility tolerances (its defaults).
+        tol: Clarabel's absolute duality-gap tolerance (the relative one is ``1e-4·tol``).
+        feasibility_tol: primal and dual feasibility tolerance.
+        reduced_tol: every tolerance of an ``AlmostSolved`` result.
         max_iter: iteration limit (Clarabel's default).
     """
 
     name = "clarabel"
 
-    def __init__(self, tol: float = 1e-8, max_iter: int = 200) -> None:
-        self.settings = clarabel.DefaultSettings()
-        self.settings.verbose = False
-        self.settings.presolve_enable = False  # (required for data updates; infinite sides are dropped here)
-        self.settings.max_iter = max_iter
-        self.settings.tol_gap_abs = self.settings.tol_gap_rel = self.settings.tol_feas = tol
+    def __init__(
+        self,
+        tol: float = 1e-10,
+        feasibility_tol: float = 1e-9,
+        reduced_tol: float = 1e-8,
+        max_iter: int = 200,
+    ) -> None:
+        settings = self.settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.presolve_enable = False  # (required for data updates; infinite sides are dropped here)
+        settings.max_iter = max_iter
+        settings.tol_gap_abs, settings.tol_gap_rel, settings.tol_feas = tol, 1e-4 * tol, feasibility_tol
+        settings.reduced_tol_gap_abs = settings.reduced_tol_gap_rel = settings.reduced_tol_feas = reduced_tol
         self._solver: clarabel.DefaultSolver | None = None
         self._structure: tuple[tuple[int, int], bytes] | None = None
 
@@ -57,7 +71,7 @@ class ClarabelBackend(Backend):
         if self._solver is not None and structure == self._structure:
             self._solver.update(P=H[triu], q=g, A=G.ravel(order="F"), b=h)
             result = self._solver.solve()
-            if result.status == clarabel.SolverStatus.Solved:
+            if result.status in _ACCEPTED:
                 return np.asarray(result.x), True
         # First call, a new structure, or a failed update: an update keeps the scaling (equilibration) of the
         # first problem, which now and then leaves a later one AlmostSolved; a fresh solver copes.
@@ -65,11 +79,14 @@ class ClarabelBackend(Backend):
         self._solver = clarabel.DefaultSolver(P, g, _dense_csc(G), h, cones, self.settings)
         self._structure = structure
         result = self._solver.solve()
-        return np.asarray(result.x), result.status == clarabel.SolverStatus.Solved
+        return np.asarray(result.x), result.status in _ACCEPTED
 
     def reset(self) -> None:
         self._solver = None
         self._structure = None
+
+
+_ACCEPTED = (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
 
 
 @cache
