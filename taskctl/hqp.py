@@ -39,8 +39,11 @@ from taskctl.stack import Level, Stack
 from taskctl.task import Rows, State, Task
 
 _MIN_DAMPING = 1e-12
-_LAST_RESORT = "daqp"
-"""The backend tried after the fallback (see :class:`HQP`)."""
+_LAST_RESORTS = ("daqp", "proxqp")
+"""The backends tried after the fallback (see :class:`HQP`)."""
+_RETRY_ROOM = 1e-6
+"""How far [row units, rad/s] the higher levels' rows and the box are widened for a level that every
+backend failed to solve (see :meth:`HQP._qp_level`)."""
 _BOX_SLACK = 1e-5
 """How far [rad/s] the cascade's result may stray outside the hard-limit box before the solve fails.
 The command is clamped into the box in any case; a regularised backend retry (daqp's proximal retry) can
@@ -89,7 +92,7 @@ class HQP(Solver):
         self.tolerance = tolerance
         self.rank_tolerance = rank_tolerance
         self.closed_form = closed_form
-        chain = [backend] if fallback is None else [backend, fallback, _LAST_RESORT]
+        chain = [backend] if fallback is None else [backend, fallback, *_LAST_RESORTS]
         names = list(dict.fromkeys(chain))  # (each once, in order)
         self._backends: list[list[Backend]] = [[make_backend(name) for name in names] for _ in stack.levels]
         self._layout: RowLayout | None = None
@@ -131,9 +134,8 @@ class HQP(Solver):
                 unsolved, clamp = k, kernels.finish(work.floats, work.ints, box_lo, box_hi, qdot)
                 times[k + 1 :] = 0.0
                 break
-            if used > 0:
-                backends = self._backends[k]
-                notes.append(f"level {k}: {backends[0].name} failed, solved by {backends[used].name}")
+            if used:
+                notes.append(used)
             first = k + 1
         if k == kernels.BAD_BOX:
             return Solution.failed(n, self.name, "the hard limits gave NaN bounds", _elapsed_us(start))
@@ -145,20 +147,28 @@ class HQP(Solver):
             report.status = Status.FAILED
         return Solution(qdot, Status.OK, self.name, reports, _elapsed_us(start), "; ".join(notes))
 
-    def _qp_level(self, layout: RowLayout, work: _Workspace, k: int, fix: bool) -> int | None:
+    def _qp_level(self, layout: RowLayout, work: _Workspace, k: int, fix: bool) -> str | None:
         """Solve level ``k`` (whose closed-form step was not optimal) by its QP, move the cascade's x to its
-        optimum and fix what it determined (if ``fix``); its time is added to the level's. Returns the index
-        of the backend that solved it, None when every backend failed."""
+        optimum and fix what it determined (if ``fix``); its time is added to the level's. Returns what
+        solved it ("" for the level's own backend, else a note), None when every backend failed.
+
+        The backends are tried in turn, then once more with the higher levels' rows and the box widened by
+        ``_RETRY_ROOM`` instead of the tolerance (a higher level may leave a degenerate vertex, with more
+        active rows than free directions, on which every method can fail)."""
         start = time.perf_counter()
-        for used, backend in enumerate(self._backends[k]):
-            if used:
-                backend.reset()  # (a fallback's workspace holds another tick's problem)
-            if work.qp_level(layout, k, backend, self.tolerance):
-                if fix:
-                    args = (layout.buffer, layout.weights, layout.table, k, self.rank_tolerance)
-                    kernels.fix_level(*args, work.floats, work.ints)
-                work.times[k] += (time.perf_counter() - start) * 1e6
-                return used
+        backends = self._backends[k]
+        for room in (self.tolerance, max(self.tolerance, _RETRY_ROOM)):
+            for used, backend in enumerate(backends):
+                if used or room != self.tolerance:
+                    backend.reset()  # (a fallback's workspace holds another tick's problem)
+                if work.qp_level(layout, k, backend, room):
+                    if fix:
+                        args = (layout.buffer, layout.weights, layout.table, k, self.rank_tolerance)
+                        kernels.fix_level(*args, work.floats, work.ints)
+                    work.times[k] += (time.perf_counter() - start) * 1e6
+                    if room != self.tolerance:
+                        return f"level {k}: solved by {backend.name} with the rows above widened by {room:g}"
+                    return f"level {k}: {backends[0].name} failed, solved by {backend.name}" if used else ""
         return None
 
     def _gather(self, state: State, n: int) -> RowLayout:

@@ -19,13 +19,19 @@ class DaqpBackend(Backend):
     Args:
         primal_tol: primal feasibility tolerance.
         retry_eps_prox: proximal regularisation of the retry.
+        eta_prox: stopping tolerance of the retry's proximal iterations. daqp's default left levels with
+            (near) zero damping ≈1e-5 off in x; on random hierarchies, a higher level that far off moved a
+            lower one's optimum by up to 1e-5 (relative): 1e-9 halved those cases.
     """
 
     name = "daqp"
 
-    def __init__(self, primal_tol: float = 1e-9, retry_eps_prox: float = 1e-5) -> None:
+    def __init__(
+        self, primal_tol: float = 1e-9, retry_eps_prox: float = 1e-5, eta_prox: float = 1e-9
+    ) -> None:
         self.primal_tol = primal_tol
         self.retry_eps_prox = retry_eps_prox
+        self.eta_prox = eta_prox
         self._model: daqp.Model | None = None
         self._shape: tuple[int, int] | None = None
 
@@ -52,7 +58,7 @@ class DaqpBackend(Backend):
         self._model, self._shape = None, None
         for eps_prox in (0.0, self.retry_eps_prox):
             model = daqp.Model()
-            model.settings = {"primal_tol": self.primal_tol, "eps_prox": eps_prox}
+            model.settings = {"primal_tol": self.primal_tol, "eps_prox": eps_prox, "eta_prox": self.eta_prox}
             if model.setup(H, g, A, bupper, blower)[0] >= 0:
                 x, _, exitflag, _ = model.solve()
                 if exitflag >= 1 and np.isfinite(x).all():

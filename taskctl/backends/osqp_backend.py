@@ -46,7 +46,8 @@ class OsqpBackend(Backend):
     solver's info) cost ≈ 20 µs a call, more than the solve of an HQP level itself.
 
     Args:
-        eps_abs: absolute tolerance; ``eps_rel`` is 0.
+        eps_abs: absolute tolerance; ``eps_rel`` is 0. At 1e-6, a polished solution now and then left a
+            level's residual 1.5e-6 (relative) above its optimum on random hierarchies; 1e-7 did not.
         max_iter: iteration limit. On ``random-reach``, 98.8 % of the solves take at most 1,000 iterations,
             and 22 of the other 246 converge within 10,000 (a cap that made each of them cost milliseconds
             before the HQP fell back).
@@ -54,7 +55,7 @@ class OsqpBackend(Backend):
 
     name = "osqp"
 
-    def __init__(self, eps_abs: float = 1e-6, max_iter: int = 1000) -> None:
+    def __init__(self, eps_abs: float = 1e-7, max_iter: int = 1000) -> None:
         self.eps_abs = eps_abs
         self.max_iter = max_iter
         self._solver: osqp.ext_builtin.OSQPSolver | None = None
