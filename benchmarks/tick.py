@@ -3,7 +3,9 @@
 The standard stack (hard position and velocity limits; level 0 ``JointLimitTask``; level 1 ``FramePose`` of
 ``left_gripper`` following a moving target; level 2 ``Posture`` + ``MinJointVelocity``) on the Baxter left arm
 is timed with every HQP backend and against mink's closest equivalent (FrameTask + PostureTask +
-ConfigurationLimit + VelocityLimit, daqp, on the MuJoCo left arm). A scaling sweep times the HQP (daqp) with
+ConfigurationLimit + VelocityLimit, daqp, on the MuJoCo left arm), on a smooth circle the arm follows and,
+``-saturated``, on one it cannot (a target running ahead: velocity limits active, levels going through their
+QP; the share of HQP levels that did is reported). A scaling sweep times the HQP (daqp) with
 1 to 6 levels and with 7 vs 14 DoF (both arms, one FramePose per gripper).
 
 All configurations replay the same recorded trajectory (joint positions and targets of a closed-loop run) and
@@ -42,6 +44,7 @@ from tasks import (
 
 DT = 0.01
 RADIUS, FREQUENCY = 0.05, 0.5  # target circle [m], [Hz]
+SATURATED = 0.25, 1.0  # a circle the arm cannot follow (1.6 m/s) [m], [Hz]
 Q_START = {"left": np.array([0.0, -0.6, 0.0, 1.2, 0.0, 0.6, 0.0])}
 Q_START["right"] = Q_START["left"].copy()
 FRAMES = {"left": "left_gripper", "right": "right_gripper"}
@@ -62,8 +65,14 @@ class Trajectory:
     targets: dict[str, list[tuple[pin.SE3, np.ndarray]]]
 
 
-def record(model: RobotModel, frames: tuple[str, ...], ticks: int) -> Trajectory:
-    """Closed-loop run of the standard stack following circles: the states every configuration replays."""
+def record(
+    model: RobotModel,
+    frames: tuple[str, ...],
+    ticks: int,
+    circle_size: tuple[float, float] = (RADIUS, FREQUENCY),
+) -> Trajectory:
+    """Closed-loop run of the standard stack following circles (``circle_size``: radius [m], frequency [Hz]):
+    the states every configuration replays."""
     stack = standard_stack(model, frames)
     controller = Controller(stack, HQP(stack), model, dt_nominal=DT)
     q = np.concatenate([Q_START[side] for side in ("left", "right") if FRAMES[side] in frames])
@@ -73,7 +82,7 @@ def record(model: RobotModel, frames: tuple[str, ...], ticks: int) -> Trajectory
     for k in range(ticks):
         t = k * DT
         for frame in frames:
-            target = circle(starts[frame], t)
+            target = circle(starts[frame], t, *circle_size)
             stack.task(f"FramePose[{frame}]").set_target(*target)
             trajectory.targets[frame].append(target)
         trajectory.q.append(q)
@@ -81,11 +90,13 @@ def record(model: RobotModel, frames: tuple[str, ...], ticks: int) -> Trajectory
     return trajectory
 
 
-def circle(start: pin.SE3, t: float) -> tuple[pin.SE3, np.ndarray]:
+def circle(
+    start: pin.SE3, t: float, radius: float = RADIUS, frequency: float = FREQUENCY
+) -> tuple[pin.SE3, np.ndarray]:
     """A point moving on a circle in the base y-z plane through the start pose; orientation held."""
-    w = 2 * np.pi * FREQUENCY
-    offset = RADIUS * np.array([0.0, np.sin(w * t), 1.0 - np.cos(w * t)])
-    twist = np.concatenate([RADIUS * w * np.array([0.0, np.cos(w * t), np.sin(w * t)]), np.zeros(3)])
+    w = 2 * np.pi * frequency
+    offset = radius * np.array([0.0, np.sin(w * t), 1.0 - np.cos(w * t)])
+    twist = np.concatenate([radius * w * np.array([0.0, np.cos(w * t), np.sin(w * t)]), np.zeros(3)])
     return pin.SE3(start.rotation, start.translation + offset), twist
 
 
@@ -94,7 +105,8 @@ Config = tuple[Callable[[int], object], Callable[[object], None]]
 
 
 def hqp_tick(model: RobotModel, stack: Stack, trajectory: Trajectory, **options: object) -> Config:
-    """The HQP on ``stack``: a tick is the model update and the solve (which computes every task's rows)."""
+    """The HQP on ``stack``: a tick is the model update and the solve (which computes every task's rows).
+    The tick function carries the solver (``tick.solver``: its counts of levels and of QP levels)."""
     solver = HQP(stack, **options)
     trackers = [task for task in stack.tasks() if isinstance(task, FrameTarget)]
 
@@ -109,6 +121,7 @@ def hqp_tick(model: RobotModel, stack: Stack, trajectory: Trajectory, **options:
         if not solution.ok:
             raise RuntimeError(f"{solver.name} failed during the benchmark: {solution.message}")
 
+    tick.solver = solver
     return prepare, tick
 
 
@@ -163,6 +176,7 @@ def configurations(ticks: int) -> dict[str, Config]:
     pays its forward kinematics (a model shared by configurations would compute them for the first only)."""
     trajectory = record(baxter.load("left"), ("left_gripper",), ticks)
     trajectory_both = record(baxter.load("both"), ("left_gripper", "right_gripper"), ticks)
+    saturated = record(baxter.load("left"), ("left_gripper",), ticks, SATURATED)
 
     def standard(**options: object) -> Config:
         left = baxter.load("left")
@@ -173,6 +187,9 @@ def configurations(ticks: int) -> dict[str, Config]:
         configs[f"hqp-{backend}"] = standard(backend=backend)
     configs["hqp-daqp-qp-only"] = standard(closed_form=False)
     configs["mink-daqp"] = mink_tick(baxter.load("left"), trajectory)
+    left = baxter.load("left")
+    configs["hqp-daqp-saturated"] = hqp_tick(left, standard_stack(left), saturated)
+    configs["mink-daqp-saturated"] = mink_tick(baxter.load("left"), saturated)
     for levels in range(1, 7):
         left = baxter.load("left")
         configs[f"levels-{levels}"] = hqp_tick(left, level_stack(left, levels), trajectory)
@@ -221,6 +238,17 @@ def summarise(times: dict[str, list[float]]) -> list[dict[str, float | str]]:
     return rows
 
 
+def qp_shares(configs: dict[str, Config]) -> dict[str, float]:
+    """Per HQP configuration, the share of its levels (over every tick run, warm-up included) that went
+    through their QP."""
+    shares = {}
+    for name, (_, tick) in configs.items():
+        solver = getattr(tick, "solver", None)
+        if solver is not None and solver.levels_solved:
+            shares[name] = solver.qp_levels / solver.levels_solved
+    return shares
+
+
 def checks(rows: list[dict[str, float | str]]) -> list[tuple[str, bool, str]]:
     """The speed goals, evaluated on this run."""
     med = {row["name"]: float(row["median_us"]) for row in rows}
@@ -228,9 +256,14 @@ def checks(rows: list[dict[str, float | str]]) -> list[tuple[str, bool, str]]:
     return [
         ("hqp-daqp median ≤ 40 µs", med["hqp-daqp"] <= 40.0, f"{med['hqp-daqp']:.1f} µs"),
         (
-            "hqp-daqp ≤ 0.5 × mink-daqp",
-            med["hqp-daqp"] <= 0.5 * med["mink-daqp"],
+            "hqp-daqp ≤ 0.25 × mink-daqp",
+            med["hqp-daqp"] <= 0.25 * med["mink-daqp"],
             f"ratio {med['hqp-daqp'] / med['mink-daqp']:.2f}",
+        ),
+        (
+            "hqp-daqp-saturated ≤ 0.5 × mink-daqp-saturated",
+            med["hqp-daqp-saturated"] <= 0.5 * med["mink-daqp-saturated"],
+            f"ratio {med['hqp-daqp-saturated'] / med['mink-daqp-saturated']:.2f}",
         ),
         (
             "dof-14 ≤ 2 × dof-7",
@@ -249,9 +282,14 @@ def run(args: argparse.Namespace) -> int:
     """Run the benchmark, print the table and the goals, optionally write JSON."""
     configs = configurations(args.warmup + args.iterations)
     rows = summarise(measure(configs, args.iterations, args.warmup))
-    print(f"{'configuration':<20} {'median µs':>10} {'p99 µs':>10} {'mean µs':>10}")
+    shares = qp_shares(configs)
+    print(f"{'configuration':<20} {'median µs':>10} {'p99 µs':>10} {'mean µs':>10} {'QP levels':>10}")
     for row in rows:
-        print(f"{row['name']:<20} {row['median_us']:>10.1f} {row['p99_us']:>10.1f} {row['mean_us']:>10.1f}")
+        share = shares.get(row["name"])
+        row["qp_share"] = None if share is None else round(share, 4)
+        shown = "" if share is None else f"{100 * share:.1f} %"
+        times = f"{row['median_us']:>10.1f} {row['p99_us']:>10.1f} {row['mean_us']:>10.1f}"
+        print(f"{row['name']:<20} {times} {shown:>10}")
     goals = checks(rows)
     for label, ok, detail in goals:
         print(f"{'PASS' if ok else 'MISS'}  {label}: {detail}")

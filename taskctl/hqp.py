@@ -97,6 +97,10 @@ class HQP(Solver):
         self._backends: list[list[Backend]] = [[make_backend(name) for name in names] for _ in stack.levels]
         self._layout: RowLayout | None = None
         self._work: _Workspace | None = None  # (of the layout)
+        self.levels_solved = 0
+        """Levels solved since construction (every level of every solve that reached the cascade)."""
+        self.qp_levels = 0
+        """Of those, the levels that went through their QP (their closed form was not optimal)."""
 
     def reset(self) -> None:
         """Drop every level's backend workspace (warm start)."""
@@ -127,6 +131,7 @@ class HQP(Solver):
             )  # fmt: skip
             if k < 0:
                 break
+            self.qp_levels += 1
             used = self._qp_level(layout, work, k, k < count - 1)
             if used is None:
                 tried = ", ".join(b.name for b in self._backends[k])
@@ -139,6 +144,7 @@ class HQP(Solver):
             first = k + 1
         if k == kernels.BAD_BOX:
             return Solution.failed(n, self.name, "the hard limits gave NaN bounds", _elapsed_us(start))
+        self.levels_solved += count
         if not clamp <= _BOX_SLACK:
             message = "no finite solution within the hard limits"
             return Solution.failed(n, self.name, message, _elapsed_us(start))

@@ -13,9 +13,8 @@ from benchmarks import tick
 from robots import baxter
 from taskctl.cli import main
 
-NAMES = {"hqp-daqp", "hqp-proxqp", "hqp-osqp", "mink-daqp", "dof-7", "dof-14"} | {
-    f"levels-{k}" for k in range(1, 7)
-}
+NAMES = {"hqp-daqp", "hqp-proxqp", "hqp-osqp", "mink-daqp", "dof-7", "dof-14"}
+NAMES |= {"hqp-daqp-saturated", "mink-daqp-saturated"} | {f"levels-{k}" for k in range(1, 7)}
 
 
 def test_short_run_writes_every_configuration(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -26,7 +25,8 @@ def test_short_run_writes_every_configuration(tmp_path: Path, capsys: pytest.Cap
     assert set(rows) >= NAMES
     for row in rows.values():
         assert 0 < row["median_us"] <= row["p99_us"]
-    assert len(payload["goals"]) == 4
+    assert len(payload["goals"]) == 5
+    assert 0.0 <= rows["hqp-daqp"]["qp_share"] <= 1.0 and rows["mink-daqp"]["qp_share"] is None
     printed = capsys.readouterr().out
     assert "hqp-daqp" in printed and "mink-daqp" in printed
 
@@ -50,12 +50,15 @@ def test_recorded_trajectory_follows_the_circle() -> None:
 
 
 def test_goal_checks() -> None:
-    medians = {"hqp-daqp": 30.0, "mink-daqp": 90.0, "dof-7": 30.0, "dof-14": 50.0}
+    medians = {"hqp-daqp": 20.0, "mink-daqp": 90.0, "dof-7": 30.0, "dof-14": 50.0}
+    medians |= {"hqp-daqp-saturated": 40.0, "mink-daqp-saturated": 100.0}
     medians |= {f"levels-{k}": 10.0 * k for k in range(1, 7)}
     rows = [{"name": name, "median_us": value} for name, value in medians.items()]
     assert all(ok for _, ok, _ in tick.checks(rows))
     rows[0]["median_us"] = 60.0
-    assert [ok for _, ok, _ in tick.checks(rows)][:2] == [False, False]
+    assert [ok for _, ok, _ in tick.checks(rows)][:3] == [False, False, True]
+    next(row for row in rows if row["name"] == "mink-daqp-saturated")["median_us"] = 70.0  # 40 > 0.5 × 70
+    assert not tick.checks(rows)[2][1]
 
 
 def test_arguments() -> None:
