@@ -41,9 +41,9 @@ from taskctl.task import Rows, State, Task
 _MIN_DAMPING = 1e-12
 _LAST_RESORTS = ("daqp", "proxqp")
 """The backends tried after the fallback (see :class:`HQP`)."""
-_RETRY_ROOM = 1e-6
-"""How far [row units, rad/s] the higher levels' rows and the box are widened for a level that every
-backend failed to solve (see :meth:`HQP._qp_level`)."""
+_RETRY_ROOMS = (1e-8, 1e-7, 1e-6)
+"""How far [row units, rad/s] the higher levels' rows and the box are widened, in turn, for a level that
+every backend failed to solve (see :meth:`HQP._qp_level`)."""
 _BOX_SLACK = 1e-5
 """How far [rad/s] the cascade's result may stray outside the hard-limit box before the solve fails.
 The command is clamped into the box in any case; a regularised backend retry (daqp's proximal retry) can
@@ -158,12 +158,12 @@ class HQP(Solver):
         optimum and fix what it determined (if ``fix``); its time is added to the level's. Returns what
         solved it ("" for the level's own backend, else a note), None when every backend failed.
 
-        The backends are tried in turn, then once more with the higher levels' rows and the box widened by
-        ``_RETRY_ROOM`` instead of the tolerance (a higher level may leave a degenerate vertex, with more
-        active rows than free directions, on which every method can fail)."""
+        The backends are tried in turn, then again with the higher levels' rows and the box widened by each
+        of ``_RETRY_ROOMS`` instead of the tolerance (a higher level may leave a degenerate vertex, with
+        more active rows than free directions, on which every method can fail)."""
         start = time.perf_counter()
         backends = self._backends[k]
-        for room in (self.tolerance, max(self.tolerance, _RETRY_ROOM)):
+        for room in (self.tolerance, *(room for room in _RETRY_ROOMS if room > self.tolerance)):
             for used, backend in enumerate(backends):
                 if used or room != self.tolerance:
                     backend.reset()  # (a fallback's workspace holds another tick's problem)

@@ -23,12 +23,13 @@ class ClarabelBackend(Backend):
     The HQP's level QPs omit their objective's constant, which can be large (rows scaled up to 1e2 and
     far from met): a relative duality gap of 1e-8 then left residuals 1e-3 (relative) above the optimum.
     The gap is therefore asked to 1e-10 absolute and 1e-14 relative, and a solve that stalls short of that
-    but within the former tolerances (``AlmostSolved``, at the ``reduced`` tolerances) is accepted.
+    but within 1e-8 absolute (1e-12 relative; ``AlmostSolved``, at the ``reduced`` tolerances) is accepted.
 
     Args:
         tol: Clarabel's absolute duality-gap tolerance (the relative one is ``1e-4·tol``).
         feasibility_tol: primal and dual feasibility tolerance.
-        reduced_tol: every tolerance of an ``AlmostSolved`` result.
+        reduced_tol: the absolute gap and the feasibility tolerance of an ``AlmostSolved`` result (its
+            relative gap: ``1e-4·reduced_tol``).
         max_iter: iteration limit (Clarabel's default).
     """
 
@@ -46,7 +47,8 @@ class ClarabelBackend(Backend):
         settings.presolve_enable = False  # (required for data updates; infinite sides are dropped here)
         settings.max_iter = max_iter
         settings.tol_gap_abs, settings.tol_gap_rel, settings.tol_feas = tol, 1e-4 * tol, feasibility_tol
-        settings.reduced_tol_gap_abs = settings.reduced_tol_gap_rel = settings.reduced_tol_feas = reduced_tol
+        settings.reduced_tol_gap_abs = settings.reduced_tol_feas = reduced_tol
+        settings.reduced_tol_gap_rel = 1e-4 * reduced_tol
         self._solver: clarabel.DefaultSolver | None = None
         self._structure: tuple[tuple[int, int], bytes] | None = None
 
