@@ -289,7 +289,7 @@ def run(args: argparse.Namespace) -> int:
         row["qp_share"] = None if share is None else round(share, 4)
         shown = "" if share is None else f"{100 * share:.1f} %"
         times = f"{row['median_us']:>10.1f} {row['p99_us']:>10.1f} {row['mean_us']:>10.1f}"
-        print(f"{row['name']:<20} {times} {shown:>10}")
+        print(f"{row['name']:<20} {times} {shown:>10}".rstrip())
     goals = checks(rows)
     for label, ok, detail in goals:
         print(f"{'PASS' if ok else 'MISS'}  {label}: {detail}")
