@@ -71,10 +71,10 @@ def test_finish_clamps_and_reports_the_excess() -> None:
     floats = np.zeros(kernels.workspace_size(n, 0, 0))
     kernels.views(floats, ints)[0][:] = [1.5, -0.25]
     out = np.empty(n)
-    assert kernels._finish(floats, ints, -np.ones(n), np.ones(n), out) == pytest.approx(0.5)
+    assert kernels.finish(floats, ints, -np.ones(n), np.ones(n), out) == pytest.approx(0.5)
     np.testing.assert_array_equal(out, [1.0, -0.25])
     kernels.views(floats, ints)[0][0] = np.nan
-    assert kernels._finish(floats, ints, -np.ones(n), np.ones(n), out) == np.inf
+    assert kernels.finish(floats, ints, -np.ones(n), np.ones(n), out) == np.inf
     assert np.isfinite(out).all()
 
 
