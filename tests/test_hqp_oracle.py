@@ -23,11 +23,13 @@ from hypothesis import strategies as st
 from taskctl import Limit, Rows, Stack, State, Status, Task
 from taskctl.hqp import HQP
 
+# The same 250 examples a backend at every run (no example database: a run replays nothing of another run).
 settings.register_profile(
     "hqp-oracle",
     max_examples=250,
     deadline=None,
     derandomize=True,
+    database=None,
     suppress_health_check=[HealthCheck.too_slow],
 )
 
