@@ -51,7 +51,7 @@ from benchmarks.scenarios import (
 )
 from robots import baxter
 from taskctl import solvers
-from taskctl.controller import Controller, Step
+from taskctl.controller import DEFAULT_INTEGRATION, Controller, Integration, Step
 from taskctl.geometry import pose_error
 from taskctl.metrics import limit_violations, summarize
 from taskctl.model import RobotModel
@@ -86,12 +86,14 @@ class Job:
         scenario, solver: names (see ``benchmarks.scenarios.names`` and ``solver_names``).
         kinematic: kinematic instead of physics simulation.
         options: scenario options (quick, random-reach count and seed, data folder).
+        integration: the controller's integration rule (``taskctl.controller.INTEGRATIONS``).
     """
 
     scenario: str
     solver: str
     kinematic: bool = False
     options: ScenarioOptions = field(default_factory=ScenarioOptions)
+    integration: Integration = DEFAULT_INTEGRATION
 
 
 class Rig:
@@ -101,14 +103,23 @@ class Rig:
         solver: a name of ``solver_names()``.
         q_posture: the posture task's preferred configuration [rad].
         kinematic: kinematic instead of physics simulation.
+        integration: the controller's integration rule.
     """
 
-    def __init__(self, solver: str, q_posture: np.ndarray, kinematic: bool) -> None:
+    def __init__(
+        self,
+        solver: str,
+        q_posture: np.ndarray,
+        kinematic: bool,
+        integration: Integration = DEFAULT_INTEGRATION,
+    ) -> None:
         self.model = baxter.load()
         self.stack = standard_stack(self.model, q_posture=q_posture)
         self.task = self.stack.task("FramePose[left_gripper]")
         self.solver = _make_solver(solver, self.stack, self.model)
-        self.controller = Controller(self.stack, self.solver, self.model, dt_nominal=DT)
+        self.controller = Controller(
+            self.stack, self.solver, self.model, dt_nominal=DT, integration=integration
+        )
         self.sim = MujocoSim(self.model, baxter.mujoco_model(scene=False), period=DT, kinematic=kinematic)
 
     def reset(self, q0: np.ndarray) -> None:
@@ -446,10 +457,10 @@ def run_part(part: Part) -> PartResult:
         return PartResult(0.0, CaseResult(job.scenario, job.solver, note=str(exc)))
     if isinstance(scenario, ReachScenario):
         goals = range(part.index, len(scenario.goals), part.count)
-        rig = Rig(job.solver, model.neutral(), kinematic=True)
+        rig = Rig(job.solver, model.neutral(), kinematic=True, integration=job.integration)
         outcomes = run_reach(scenario, rig, goals)
         return PartResult(time.perf_counter() - started, outcomes=outcomes)
-    result = run_tracking(scenario, Rig(job.solver, scenario.q0, job.kinematic))
+    result = run_tracking(scenario, Rig(job.solver, scenario.q0, job.kinematic, job.integration))
     return PartResult(time.perf_counter() - started, result)
 
 

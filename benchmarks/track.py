@@ -19,6 +19,7 @@ from benchmarks.plots import plot_all
 from benchmarks.report import CaseResult, write
 from benchmarks.runner import Job, run_all, solver_names
 from benchmarks.scenarios import ScenarioOptions
+from taskctl.controller import DEFAULT_INTEGRATION, INTEGRATIONS
 
 DEFAULT_OUT = Path("out/bench")
 
@@ -38,6 +39,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int, default=1, metavar="N", help="parallel processes (default 1)")
     parser.add_argument("--quick", action="store_true", help="smaller variants (40 random-reach goals, …)")
     parser.add_argument("--kinematic", action="store_true", help="kinematic simulation instead of physics")
+    parser.add_argument(
+        "--integration", choices=INTEGRATIONS, default=DEFAULT_INTEGRATION,
+        help=f"the controller's integration rule (default {DEFAULT_INTEGRATION})",
+    )  # fmt: skip
     parser.add_argument("--reach-count", type=int, metavar="N", help="random-reach goals (default 1000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random-reach draws (default 0)")
     parser.add_argument(
@@ -56,7 +61,9 @@ def jobs_from(args: argparse.Namespace) -> list[Job]:
     chosen = args.scenario or scenarios.names()
     ordered = sorted(dict.fromkeys(chosen), key=lambda name: name != scenarios.REACH)
     return [
-        Job(s, solver, args.kinematic, options) for s in ordered for solver in args.solver or solver_names()
+        Job(s, solver, args.kinematic, options, args.integration)
+        for s in ordered
+        for solver in args.solver or solver_names()
     ]
 
 
@@ -72,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
     results = _run_with_progress(jobs, args.jobs, console)
     meta = {
         "kinematic": args.kinematic,
+        "integration": args.integration,
         "quick": args.quick,
         "jobs": args.jobs,
         "seed": args.seed,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -12,6 +14,9 @@ from robots import baxter
 from taskctl import HQP, Rows, Solution, Solver, Stack, State, Status, Task
 from taskctl.controller import Controller
 from tasks import standard_stack
+from tasks.optimization import Posture
+from tasks.safety import JointPositionLimits, JointVelocityLimits
+from tasks.tracking import FramePose
 
 ARM = baxter.load("left")
 FRAME = "FramePose[left_gripper]"
@@ -51,11 +56,11 @@ def holding_stack(q: np.ndarray = Q0) -> Stack:
     return stack
 
 
-def test_euler_first_then_trapezoid_and_reset_rearms_euler() -> None:
+def test_trapezoid_is_euler_first_then_averaged_and_reset_rearms_euler() -> None:
     # B17: the 2020 integrator kept the stale previous velocity and skipped the Euler step after a reset.
     qdot = np.full(7, 0.1)
     solver = ConstantSolver(holding_stack(), qdot)
-    controller = Controller(solver.stack, solver, ARM, dt_nominal=0.01)
+    controller = Controller(solver.stack, solver, ARM, dt_nominal=0.01, integration="trapezoid")
     first = controller.step(Q0, 5.0)
     np.testing.assert_allclose(first.q_next, Q0 + 0.01 * qdot)
     solver.qdot = np.full(7, 0.3)
@@ -69,6 +74,38 @@ def test_euler_first_then_trapezoid_and_reset_rearms_euler() -> None:
     assert third.dt == 0.01
     np.testing.assert_allclose(third.q_next, Q0 + 0.01 * 0.3)
     np.testing.assert_array_equal(solver.states[2].qdot_prev, np.zeros(7))
+
+
+def test_euler_integrates_the_held_command_exactly() -> None:
+    solver = ConstantSolver(holding_stack(), np.full(7, 0.1))
+    controller = Controller(solver.stack, solver, ARM, dt_nominal=0.01)
+    assert controller.integration == "euler"
+    controller.step(Q0, 5.0)
+    solver.qdot = np.full(7, 0.3)
+    step = controller.step(Q0, 5.02)
+    np.testing.assert_allclose(step.q_next, Q0 + 0.02 * 0.3)
+    np.testing.assert_allclose(solver.states[1].qdot_prev, np.full(7, 0.1))
+
+
+def test_unknown_integration_rule_is_refused() -> None:
+    with pytest.raises(ValueError, match="euler, trapezoid"):
+        Controller(holding_stack(), None, ARM, integration="rk4")
+
+
+@pytest.mark.parametrize("t", [np.int64(2), np.float32(2.0), np.float64(2.0), 2, 2.0])
+def test_numpy_and_python_scalars_are_times(t) -> None:
+    controller = Controller(holding_stack(), ConstantSolver(holding_stack(), np.zeros(7)), ARM)
+    controller.step(Q0, np.int64(0))
+    step = controller.step(Q0, t)
+    assert step.dt == pytest.approx(0.1)  # 2 s after 0 s: bounded to dt_max
+    assert isinstance(solver_time := controller._t_prev, float) and solver_time == 2.0
+
+
+@pytest.mark.parametrize("t", [True, "1.0", None, np.array([1.0]), 1j])
+def test_non_numbers_are_refused_as_times_with_their_type(t) -> None:
+    controller = Controller(holding_stack(), None, ARM)
+    with pytest.raises(ValueError, match=f"real number of seconds, got {type(t).__name__}"):
+        controller.step(Q0, t)
 
 
 def test_dt_is_measured_and_bounded() -> None:
@@ -97,13 +134,48 @@ def test_bad_periods_are_rejected() -> None:
         Controller(holding_stack(), None, ARM, dt_nominal=0.5, dt_max=0.1)
 
 
-def test_saturation_and_position_clamp() -> None:
-    solver = ConstantSolver(holding_stack(), 10.0 * ARM.v_max)
+def test_a_command_outside_the_hard_bounds_is_scaled_as_a_whole_and_clamped() -> None:
+    command = np.linspace(-3.0, 3.0, 7) * ARM.v_max
+    solver = ConstantSolver(holding_stack(), command)
     controller = Controller(solver.stack, solver, ARM)
+    step = controller.step(Q0, 0.0)  # Q0 is far from the limits: the bounds are ±v_max
+    assert step.scaled and step.scale == pytest.approx(1.0 / 3.0)
+    np.testing.assert_allclose(step.qdot, command / 3.0)  # the direction is the solver's
+    assert np.all(np.abs(step.qdot) <= ARM.v_max * (1 + 1e-12))
+    assert controller.scaled == 1
     q = ARM.q_max - 1e-3
-    step = controller.step(q, 0.0)
-    np.testing.assert_array_equal(step.qdot, ARM.v_max)
-    np.testing.assert_array_equal(step.q_next, ARM.q_max)
+    solver.qdot = 0.5 * ARM.v_max
+    near = controller.step(q, 0.01)
+    assert near.scaled  # the position limits' bounds bind near q_max
+    assert np.all(near.q_next <= ARM.q_max)
+
+
+def test_a_command_inside_the_bounds_is_not_touched() -> None:
+    command = 0.5 * ARM.v_max
+    solver = ConstantSolver(holding_stack(), command)
+    controller = Controller(solver.stack, solver, ARM)
+    step = controller.step(Q0, 0.0)
+    assert step.scale == 1.0 and not step.scaled and controller.scaled == 0
+    np.testing.assert_array_equal(step.qdot, command)
+
+
+class SumAtLeast(Task):
+    """``sum(qdot) >= 0.5`` rad/s: one inequality row."""
+
+    def rows(self, state: State) -> Rows:
+        n = state.model.nq
+        lower = np.array([0.5])
+        return Rows(np.ones((1, n)), lower, np.array([np.inf]), np.ones(1), lower.copy())
+
+
+def test_a_stack_without_limits_gets_the_solvers_command_unchanged() -> None:
+    # issue 17: the per-joint clip to ±v_max broke this level-0 row (solved to 0.5, commanded 0.0003).
+    stack = Stack([[SumAtLeast()]])
+    controller = Controller(stack, HQP(stack), ARM)
+    step = controller.step(Q0, 0.0)
+    assert step.ok and step.scale == 1.0
+    np.testing.assert_array_equal(step.qdot, step.solution.qdot)
+    assert step.qdot.sum() >= 0.5 - 1e-6  # (the level damping)
 
 
 def test_a_failed_solve_holds_with_zero_velocity_and_is_counted() -> None:
@@ -117,7 +189,60 @@ def test_a_failed_solve_holds_with_zero_velocity_and_is_counted() -> None:
     np.testing.assert_array_equal(step.q_next, Q0)
     assert controller.failures == 1 and controller.steps == 2
     solver.fail = False
-    np.testing.assert_array_equal(controller.step(Q0, 0.02).q_next, Q0 + 0.01 * 0.5 * 0.2)
+    np.testing.assert_array_equal(controller.step(Q0, 0.02).q_next, Q0 + 0.01 * 0.2)
+
+
+def test_every_failed_solve_is_logged_with_its_reason(caplog: pytest.LogCaptureFixture) -> None:
+    solver = ConstantSolver(holding_stack(), np.zeros(7), ok=False)
+    controller = Controller(solver.stack, solver, ARM)
+    with caplog.at_level("WARNING", logger="taskctl.controller"):
+        controller.step(Q0, 0.0)
+        controller.step(Q0, 0.01)
+    failed = [r for r in caplog.records if r.name == "taskctl.controller"]
+    assert len(failed) == 2
+    assert all("told to fail" in r.getMessage() and "constant" in r.getMessage() for r in failed)
+
+
+@dataclass(eq=False)
+class AbovePlane(Task):
+    """Keep ``left_gripper`` above the plane ``z = height`` [m] (base frame): one inequality row."""
+
+    height: float = 0.0
+
+    def rows(self, state: State) -> Rows:
+        J = state.model.frame_jacobian("left_gripper")[2:3].copy()
+        z = state.model.frame_pose("left_gripper").translation[2]
+        lower = np.array([(self.height - z) / state.dt])
+        return Rows(J, lower, np.array([np.inf]), np.ones(1), lower.copy())
+
+
+def lowest_height_over_plane(integration: str, speed: float = 0.3) -> float:
+    """Drive the target 0.3 m down through a plane 5 cm below the gripper; the lowest gripper height above
+    the plane [m] (negative: crossed)."""
+    ARM.update(Q0)
+    start = ARM.frame_pose("left_gripper")
+    plane = start.translation[2] - 0.05
+    stack = Stack(
+        [[AbovePlane(height=plane)], [FramePose("left_gripper")], [Posture(Q0)]],
+        limits=[JointPositionLimits(), JointVelocityLimits()],
+    )
+    controller = Controller(stack, HQP(stack), ARM, integration=integration)
+    q, lowest = Q0.copy(), np.inf
+    for k in range(int(0.3 / speed / 0.01) + 30):
+        depth = min(speed * 0.01 * k, 0.3)
+        twist = np.array([0.0, 0.0, -speed if depth < 0.3 else 0.0, 0.0, 0.0, 0.0])
+        stack.task(FRAME).set_target(pin.SE3(start.rotation, start.translation - [0, 0, depth]), twist)
+        q = controller.step(q, 0.01 * k).q_next
+        ARM.update(q)
+        lowest = min(lowest, ARM.frame_pose("left_gripper").translation[2] - plane)
+    assert controller.failures == 0 and controller.scaled == 0
+    return lowest
+
+
+def test_euler_keeps_a_plane_inequality_and_the_trapezoid_crosses_it() -> None:
+    # issue 17: the averaged rule mixes the previous tick's approach velocity into the step at the plane.
+    assert lowest_height_over_plane("euler") > -2e-6  # the arm's curvature over one tick: ≈ 0.5 µm
+    assert lowest_height_over_plane("trapezoid") < -1e-4
 
 
 class NanTask(Task):

@@ -39,7 +39,10 @@ def run(args: argparse.Namespace) -> int:
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     mode = "kinematic" if args.kinematic else "physics"
-    print(f"half-circle on the MuJoCo Baxter ({mode}, solver {args.solver}, limits {args.limits})")
+    print(
+        f"half-circle on the MuJoCo Baxter ({mode}, solver {args.solver}, limits {args.limits}, "
+        f"{args.integration} integration)"
+    )
     try:
         result = run_headless(
             model,
@@ -49,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
             log_path=out / "log.csv",
             kinematic=args.kinematic,
             video=out / "demo.mp4" if args.video else None,
+            integration=args.integration,
         )
     except (ValueError, KeyError) as exc:
         print(f"taskctl demo: error: {exc}", file=sys.stderr)

@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         q0 = baxter.neutral() if args.q0 is None else parse_q(args.q0, model)
         make_source(args.source, model, q0)  # fail before opening anything
-        tracker = ControllerTracker(model, args.solver, period=1.0 / args.rate)
+        tracker = ControllerTracker(model, args.solver, 1.0 / args.rate, integration=args.integration)
         sim = MujocoSim(model, baxter.mujoco_model(), 1.0 / args.rate, args.kinematic, viewer=args.viewer)
     except (SourceError, ValueError, KeyError, RuntimeError) as exc:
         print(f"taskctl teleop: error: {exc}", file=sys.stderr)

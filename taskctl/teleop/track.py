@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from robots import baxter
+from taskctl.controller import DEFAULT_INTEGRATION, INTEGRATIONS, Integration
 from taskctl.model import RobotModel
 from taskctl.reference import ReferenceSource
 from taskctl.sim import MujocoSim
@@ -45,11 +46,12 @@ def run_headless(
     kinematic: bool = False,
     video: Path | None = None,
     rate: float = RATE_HZ,
+    integration: Integration = DEFAULT_INTEGRATION,
 ) -> RunResult:
     """Play a finite source to its end on the MuJoCo Baxter (virtual clock at ``rate`` Hz), from ``q0`` [rad].
     Every error in the summary is measured on the simulated robot."""
     sim = MujocoSim(model, baxter.mujoco_model(), period=1.0 / rate, kinematic=kinematic, video=video)
-    tracker = ControllerTracker(model, solver, period=1.0 / rate)
+    tracker = ControllerTracker(model, solver, period=1.0 / rate, integration=integration)
     with JointLogWriter(log_path, model.joint_names) as log:
         session = Session(model, tracker, sim, make_source, q0, log=log, exit_when_done=True)
         session.command("start")
@@ -68,11 +70,15 @@ def parse_q(text: str, model: RobotModel) -> np.ndarray:
 
 
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options shared by demo, track and teleop: solver, limit set, kinematic mode."""
+    """Options shared by demo, track and teleop: solver, kinematic mode, integration rule."""
     parser.add_argument("--solver", default="hqp", help="solver of the registry (taskctl solvers)")
     parser.add_argument(
         "--kinematic", action="store_true", help="write q directly instead of simulating physics"
     )
+    parser.add_argument(
+        "--integration", choices=INTEGRATIONS, default=DEFAULT_INTEGRATION,
+        help=f"the controller's integration rule (default {DEFAULT_INTEGRATION})",
+    )  # fmt: skip
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -90,7 +96,13 @@ def run(args: argparse.Namespace) -> int:
         q0 = baxter.neutral() if args.q0 is None else parse_q(args.q0, model)
         source = Trajectory.from_csv(args.reference)
         result = run_headless(
-            model, lambda _: source, solver=args.solver, q0=q0, log_path=args.out, kinematic=args.kinematic
+            model,
+            lambda _: source,
+            solver=args.solver,
+            q0=q0,
+            log_path=args.out,
+            kinematic=args.kinematic,
+            integration=args.integration,
         )
     except (SourceError, ValueError, KeyError, OSError) as exc:
         print(f"taskctl track: error: {exc}", file=sys.stderr)

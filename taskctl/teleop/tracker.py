@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from taskctl.controller import Controller
+from taskctl.controller import DEFAULT_INTEGRATION, Controller, Integration
 from taskctl.model import RobotModel
 from taskctl.reference import Reference
 from taskctl.solvers import make
@@ -16,8 +16,8 @@ EE_FRAME = "left_gripper"
 
 class ControllerTracker:
     """Tracks ``frame`` with ``tasks.standard.standard_stack``, the registry solver ``solver`` and
-    ``taskctl.controller.Controller`` (measured and bounded dt, velocity saturation, Euler-then-trapezoid
-    integration, position clamping). A failed solve holds position, as does a solver that raises; the
+    ``taskctl.controller.Controller`` (measured and bounded dt, uniform scaling into the hard bounds,
+    ``integration`` rule, position clamping). A failed solve holds position, as does a solver that raises; the
     command's status is then ``failed: <reason>``.
 
     Args:
@@ -25,14 +25,22 @@ class ControllerTracker:
         solver: a name of ``taskctl.solvers.names()``.
         period: the nominal control period [s] (the first step after a reset).
         frame: the tracked frame.
+        integration: the controller's integration rule.
     """
 
     def __init__(
-        self, model: RobotModel, solver: str = "hqp", period: float = 0.01, frame: str = EE_FRAME
+        self,
+        model: RobotModel,
+        solver: str = "hqp",
+        period: float = 0.01,
+        frame: str = EE_FRAME,
+        integration: Integration = DEFAULT_INTEGRATION,
     ) -> None:
         self.stack = standard_stack(model, frame)
         self.task = self.stack.task(f"FramePose[{frame}]")
-        self.controller = Controller(self.stack, make(solver, self.stack), model, dt_nominal=period)
+        self.controller = Controller(
+            self.stack, make(solver, self.stack), model, dt_nominal=period, integration=integration
+        )
 
     def reset(self, q: np.ndarray) -> None:
         self.controller.reset()
