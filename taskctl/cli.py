@@ -6,7 +6,15 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
+import re
 import sys
+from typing import Any
+
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+NEGATIVE_VALUE = re.compile(rf"^-(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?(?:(?:\s*,\s*|\s+){_NUMBER})*$")
+"""A command-line word that is a value, not an option: a negative number, or a list of numbers whose first is
+negative (``-0.2,-0.3,0,1.5``)."""
 
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -25,9 +33,32 @@ BENCH: dict[str, tuple[str, str]] = {
 }
 
 
+class Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` that reads ``--opt -0.2,-0.3`` as the option's value as written (plain argparse
+    takes any word that starts with ``-`` and is not one negative number for an option). Subparsers inherit
+    it. It sets argparse's negative-number pattern, an attribute argparse documents only by behaviour."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_VALUE
+
+
+def numbers(text: str) -> tuple[float, ...]:
+    """The argparse ``type`` of every option that takes a list of numbers: finite values separated by commas
+    and/or spaces, negative ones as written (``--q0 -0.2,-0.3,0``)."""
+    words = text.replace(",", " ").split()
+    try:
+        values = tuple(float(w) for w in words)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}") from None
+    if not values or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected finite numbers separated by commas, got {text!r}")
+    return values
+
+
 def build_parser(argv: list[str]) -> argparse.ArgumentParser:
     """The argument parser; only the selected subcommand's module is imported."""
-    parser = argparse.ArgumentParser(prog="taskctl", description="QP task-priority control of robot arms.")
+    parser = Parser(prog="taskctl", description="QP task-priority control of robot arms.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     chosen = [a for a in argv if not a.startswith("-")]
     for name, (module, help_text) in COMMANDS.items():

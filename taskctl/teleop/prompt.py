@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import TextIO
 
 from robots import baxter
+from taskctl.cli import numbers
 from taskctl.sim import MujocoSim
 from taskctl.teleop.joint_log import JointLogWriter
 from taskctl.teleop.loop import RateLoop
@@ -38,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_common_arguments(parser)
     parser.add_argument("--viewer", action="store_true", help="open MuJoCo's viewer (needs a display)")
-    parser.add_argument("--q0", default=None, help="start configuration Q1,…,Q7 [rad] (default: neutral)")
+    parser.add_argument("--q0", type=numbers, help="start configuration Q1,…,Q7 [rad] (default: neutral)")
     parser.add_argument("--limits", default="urdf", choices=sorted(baxter.LIMIT_SETS), help="joint limit set")
     parser.add_argument("--rate", type=_positive, default=RATE_HZ, help="control rate [Hz]")
     parser.add_argument("--log", type=Path, default=Path("out/teleop/log.csv"), help="joint log CSV")

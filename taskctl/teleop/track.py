@@ -7,13 +7,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from robots import baxter
+from taskctl.cli import numbers
 from taskctl.controller import DEFAULT_INTEGRATION, INTEGRATIONS, Integration
 from taskctl.model import RobotModel
 from taskctl.reference import ReferenceSource
@@ -61,9 +62,9 @@ def run_headless(
     return RunResult(summary, stats, log_path)
 
 
-def parse_q(text: str, model: RobotModel) -> np.ndarray:
-    """A configuration from ``"q1,…,qn"`` [rad]; ``ValueError`` if malformed or outside the limits."""
-    q = model.check_q(np.array([float(v) for v in text.replace(" ", "").split(",")]))
+def parse_q(values: Sequence[float], model: RobotModel) -> np.ndarray:
+    """A configuration from ``--q0``'s values [rad]; ``ValueError`` if malformed or outside the limits."""
+    q = model.check_q(np.array(values, dtype=float))
     if np.any(q < model.q_min) or np.any(q > model.q_max):
         raise ValueError(f"q0 outside the joint limits of {model.name}: {q.tolist()}")
     return q
@@ -84,7 +85,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("reference", type=Path, help="reference CSV t,x,y,z,qw,qx,qy,qz (left_gripper, base)")
     add_common_arguments(parser)
-    parser.add_argument("--q0", default=None, help="start configuration Q1,…,Q7 [rad] (default: neutral)")
+    parser.add_argument("--q0", type=numbers, help="start configuration Q1,…,Q7 [rad] (default: neutral)")
     parser.add_argument("--limits", default="urdf", choices=sorted(baxter.LIMIT_SETS), help="joint limit set")
     parser.add_argument("--out", type=Path, required=True, help="joint log CSV to write")
     parser.add_argument("--json", type=Path, required=True, help="summary JSON to write")
