@@ -8,8 +8,9 @@ taskctl                                     mink
 ==========================================  ===========================================================
 ``FramePose`` (gain K [1/s]) /              ``FrameTask`` (site of the same name, position and orientation
 ``FramePoseSecondOrder`` (gain √kp)         cost 1) with ``gain = min(1, K·dt)``; its target is the
-                                            reference pose pushed ahead by ``twist/K`` so that mink's
-                                            ``v = (K·dt/dt)·e`` becomes ``v_ref + K·e``, the CLIK law
+                                            reference pose pushed ahead by ``v̄_ref/K`` so that mink's
+                                            ``v = (K·dt/dt)·e`` becomes ``v̄_ref + K·e``, the CLIK law
+                                            (``v̄_ref``: ``FrameTarget.mean_twist``)
 ``Posture`` (gain g, weight w)              ``PostureTask`` (cost ``posture_cost·√w``, gain ``min(1, g·dt)``)
 ``MinJointVelocity`` + level damping        ``solve_ik``'s Tikhonov ``damping``: the tracking level's
 (uniform + singular, see ``Level``)          damping plus its singular damping (mink damps uniformly)
@@ -180,9 +181,10 @@ class MinkSolver(Solver):
         alpha = min(1.0, self._gain * state.dt)
         self._frame.gain = alpha
         horizon = state.dt / alpha
+        twist = task.mean_twist(state.dt)  # the same feed-forward as the stack's FramePose
         ahead = pin.SE3(
-            pin.exp3(task.twist[3:] * horizon) @ task.target.rotation,
-            task.target.translation + task.twist[:3] * horizon,
+            pin.exp3(twist[3:] * horizon) @ task.target.rotation,
+            task.target.translation + twist[:3] * horizon,
         )
         self._frame.set_target(mink.SE3.from_matrix(ahead.homogeneous))
         if self._posture is not None:

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
+from taskctl.geometry import matrix_to_quat
 from taskctl.model import RobotModel
 from taskctl.reference import Reference, ReferenceSource
 
@@ -252,3 +254,20 @@ class SampledReference:
         k = min(max(int(np.floor(_check_time(t) / self.period + 1e-9)), 0), len(self._references) - 1)
         r = self._references[k]
         return Reference(float(t), r.pose, r.twist, r.accel)
+
+
+def write_trajectory_csv(
+    path: Path, model: RobotModel, frame: str, times: np.ndarray, configurations: np.ndarray
+) -> Path:
+    """Write the poses of ``frame`` at ``configurations`` (N, nq) [rad] (forward kinematics, base frame) at
+    ``times`` (N,) [s] as a trajectory CSV ``t,x,y,z,qw,qx,qy,qz`` (``taskctl.teleop.sources.Trajectory``);
+    returns ``path``."""
+    kinematics = RobotModel(model.model, model.q_min, model.q_max, model.v_max, [frame], model.name)
+    rows = []
+    for t, q in zip(times, configurations, strict=True):
+        kinematics.update(q)
+        pose = kinematics.frame_pose(frame)
+        rows.append([t, *pose.translation, *matrix_to_quat(pose.rotation)])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savetxt(path, rows, delimiter=",", header="t,x,y,z,qw,qx,qy,qz", comments="", fmt="%.17g")
+    return path

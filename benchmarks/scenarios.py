@@ -29,6 +29,11 @@ Joints are addressed by name (``left_s0`` …), so the scenarios hold for any mo
   random configuration, seeded by (seed, goal, attempt) and so the same for every solver, until one converges
   or the goal's budget of 25 s simulated time (over all attempts) is spent. The time to converge counts
   every attempt; the first-attempt success rate and the attempts used are reported too.
+- ``csv-smooth``: a smooth joint-space motion from the ``READY`` pose (every joint
+  ``q0 + A·(1 − cos 2πkt/T)²/4``, k = 1…3 periods in T = 8 s: rest to rest, C², up to ≈ 0.6 rad/s), its
+  gripper poses written by forward kinematics to a trajectory CSV at 50 Hz
+  (``benchmarks.paths.write_trajectory_csv``) and read back as a ``trajectory:`` source: what
+  ``taskctl track REF.csv`` does, interpolation included.
 - ``phone``: the BROAD trial ``10_undisturbed_slow_translation_A`` (IMU at 285.7 Hz, slow translations)
   through the estimator pipeline and the teleop mapping (the sim's ``replay:`` source, clutch engaged
   throughout), recorded at 100 Hz from 35 s (the movement starts at 36.8 s) for 30 s (10 s with ``quick``),
@@ -37,6 +42,7 @@ Joints are addressed by name (``left_s0`` …), so the scenarios hold for any mo
 
 from __future__ import annotations
 
+import tempfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,10 +50,17 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from benchmarks.paths import CurveReference, FigureEight, JointPathReference, Line, SampledReference
+from benchmarks.paths import (
+    CurveReference,
+    FigureEight,
+    JointPathReference,
+    Line,
+    SampledReference,
+    write_trajectory_csv,
+)
 from taskctl.model import RobotModel
 from taskctl.reference import ReferenceSource
-from taskctl.teleop.sources import EE_FRAME, HalfCircle, make_source
+from taskctl.teleop.sources import EE_FRAME, HalfCircle, Trajectory, make_source
 from tasks.safety import JointLimitTask
 from tasks.standard import standard_stack
 
@@ -278,6 +291,34 @@ def limit_band(model: RobotModel) -> float:
     return next(task.margin for task in stack.tasks() if isinstance(task, JointLimitTask))
 
 
+CSV_MOTION = {  # joint: (amplitude [rad], periods in CSV_DURATION)
+    "left_s0": (0.5, 1),
+    "left_s1": (-0.3, 2),
+    "left_e0": (0.4, 3),
+    "left_e1": (-0.4, 2),
+    "left_w0": (0.5, 3),
+    "left_w1": (0.4, 1),
+    "left_w2": (0.6, 2),
+}
+CSV_DURATION = 8.0  # [s]
+CSV_REST = 1.0  # [s] at rest after the motion
+CSV_PERIOD = 0.02  # [s] between CSV rows
+
+
+def csv_smooth(model: RobotModel, options: ScenarioOptions) -> TrackingScenario:
+    """A smooth joint-space motion's gripper poses, through a trajectory CSV (see the module docstring)."""
+    q0 = configuration(model, READY)
+    times = np.arange(0.0, CSV_DURATION + CSV_REST + 1e-9, CSV_PERIOD)
+    phase = 2.0 * np.pi * np.minimum(times, CSV_DURATION) / CSV_DURATION
+    amplitude, periods = (configuration(model, {j: v[i] for j, v in CSV_MOTION.items()}) for i in (0, 1))
+    qs = q0 + amplitude * (1.0 - np.cos(np.outer(phase, periods))) ** 2 / 4.0
+    with tempfile.TemporaryDirectory() as folder:
+        path = write_trajectory_csv(Path(folder) / "smooth.csv", model, EE_FRAME, times, qs)
+        source = Trajectory.from_csv(path)
+    description = f"FK of a smooth 7-joint motion, {CSV_DURATION:g} s, as a 50 Hz trajectory CSV"
+    return TrackingScenario("csv-smooth", description, q0, source)
+
+
 def phone(model: RobotModel, options: ScenarioOptions) -> TrackingScenario:
     """The BROAD translation trial replayed through the estimator and teleop mapping (``replay:`` source),
     recorded at the control rate from 2 s before the movement starts."""
@@ -315,6 +356,7 @@ BUILDERS: dict[str, Builder] = {
     "joint-limit": joint_limit,
     "singularity": singularity,
     REACH: random_reach,
+    "csv-smooth": csv_smooth,
     "phone": phone,
 }
 

@@ -117,6 +117,12 @@ class FrameTarget(Task):
         """Hold the frame where it is: target = its current pose (at the model's last update), at rest."""
         self.set_target(model.frame_pose(self.frame))
 
+    def mean_twist(self, dt: float) -> np.ndarray:
+        """The target twist averaged over the coming period ``dt`` [s], ``v_ref + a_ref·dt/2`` (6,) [m/s;
+        rad/s]: the twist which, held over the period (the controller's ``euler`` rule), moves the frame as
+        the reference moves, to second order in ``dt``."""
+        return self.twist + (0.5 * dt) * self.accel
+
     def error(self, model: RobotModel) -> np.ndarray:
         """Full (6,) pose error ``[p_ref − p; ρ]`` of the frame at the model's last update [m; rad]."""
         error = np.empty(6)
@@ -141,7 +147,9 @@ class FrameTarget(Task):
 
 @dataclass(eq=False)
 class FramePose(FrameTarget):
-    """First-order CLIK: ``J·qdot = v_ref + K·e`` (base-frame twist of the frame).
+    """First-order CLIK: ``J·qdot = v̄_ref + K·e`` (base-frame twist of the frame), with ``v̄_ref = v_ref +
+    a_ref·dt/2`` the target twist averaged over the period the command is held (:meth:`mean_twist`; without
+    the half-period term a reference accelerating at a lags by ``a·dt/(2K)``).
 
     Attributes:
         gain: feedback gain K [1/s], a scalar or six values ``[x y z rx ry rz]``.
@@ -157,7 +165,7 @@ class FramePose(FrameTarget):
         """Equality rows: desired frame twist [m/s; rad/s]."""
         error = self.error(state.model)
         J = state.model.frame_jacobian(self.frame)
-        return self._masked_rows(J, self._desired(error), error)
+        return self._masked_rows(J, self._desired(error, state.dt), error)
 
     def write_rows(self, state: State, out: Rows) -> bool:
         """Fast path (see :meth:`Task.write_rows`): the masked Jacobian and desired twist into ``out``."""
@@ -168,24 +176,27 @@ class FramePose(FrameTarget):
         if rows is None:
             out.A[:] = J
             self._error_into(state.model, out.lower)
-            _clik(self.twist, self._gain, out.lower, out.lower)
+            _clik(self.twist, self.accel, 0.5 * state.dt, self._gain, out.lower, out.lower)
         else:
             np.take(J, rows, axis=0, out=out.A)
-            np.take(self._desired(self.error(state.model)), rows, out=out.lower)
+            np.take(self._desired(self.error(state.model), state.dt), rows, out=out.lower)
         return True
 
-    def _desired(self, error: np.ndarray) -> np.ndarray:
-        """``v_ref + K·e`` (6,) [m/s; rad/s]."""
+    def _desired(self, error: np.ndarray, dt: float) -> np.ndarray:
+        """``v_ref + a_ref·dt/2 + K·e`` (6,) [m/s; rad/s]."""
         desired = np.empty(6)
-        _clik(self.twist, self._gain, error, desired)
+        _clik(self.twist, self.accel, 0.5 * dt, self._gain, error, desired)
         return desired
 
 
 @njit(cache=True)
-def _clik(twist: np.ndarray, gain: np.ndarray, error: np.ndarray, out: np.ndarray) -> None:
-    """The first-order CLIK rate ``out = v_ref + K·e`` (6,) [m/s; rad/s] (``out`` may be ``error``)."""
+def _clik(
+    twist: np.ndarray, accel: np.ndarray, half_dt: float, gain: np.ndarray, error: np.ndarray, out: np.ndarray
+) -> None:
+    """The first-order CLIK rate ``out = v_ref + a_ref·dt/2 + K·e`` (6,) [m/s; rad/s] (``out`` may be
+    ``error``)."""
     for i in range(6):
-        out[i] = twist[i] + gain[i] * error[i]
+        out[i] = twist[i] + half_dt * accel[i] + gain[i] * error[i]
 
 
 @dataclass(eq=False)
@@ -194,8 +205,12 @@ class FramePoseSecondOrder(FrameTarget):
 
     The law ``J·q̈ = a_ref − J̇q̇ + Kv·(v_ref − J·q̇) + Kp·e`` is integrated over one period from the previous
     command ``q̇_prev``: the rows ask for
-    ``J·qdot = J·q̇_prev + dt·(a_ref − J̇q̇_prev + Kv·(v_ref − J·q̇_prev) + Kp·e)``,
-    with ``J̇q̇_prev`` the frame's bias acceleration at ``(q, q̇_prev)`` (base frame).
+    ``J·qdot = J·q̇_prev + dt·(a_ref − J̇q̇_prev + Kv·(v_ref − a_ref·dt/2 − J·q̇_prev) + Kp·e)``,
+    with ``J̇q̇_prev`` the frame's bias acceleration at ``(q, q̇_prev)`` (base frame). Commands are held over
+    their period (the controller's ``euler`` rule), so ``J·q̇_prev`` is the frame's mean twist over the last
+    period, the twist of its middle: the velocity error compares it with the reference's twist there,
+    ``v_ref − a_ref·dt/2`` (comparing with ``v_ref`` instead lags a reference accelerating at a by
+    ``Kv·a·dt/(2·Kp)``).
 
     Attributes:
         kp: position-error gain Kp [1/s²], a scalar or six values.
@@ -217,5 +232,6 @@ class FramePoseSecondOrder(FrameTarget):
         J = model.frame_jacobian(self.frame)
         twist_prev = J @ state.qdot_prev
         bias = model.frame_jacobian_dot_qdot(self.frame, state.q, state.qdot_prev)
-        accel = self.accel - bias + self._kv * (self.twist - twist_prev) + self._kp * error
+        lagged = self.twist - (0.5 * state.dt) * self.accel  # the reference's twist half a period ago
+        accel = self.accel - bias + self._kv * (lagged - twist_prev) + self._kp * error
         return self._masked_rows(J, twist_prev + state.dt * accel, error)

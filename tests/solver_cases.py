@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import robots.baxter as baxter
-from taskctl.controller import Controller
+from taskctl.controller import DEFAULT_INTEGRATION, Controller, Integration
 from taskctl.model import RobotModel
 from taskctl.reference import Reference, ReferenceSource
 from taskctl.solution import Solver
@@ -91,14 +91,20 @@ class QuinticTarget:
 
 
 def track(
-    solver: Solver, stack: Stack, model: RobotModel, source: ReferenceSource, q0: np.ndarray, dt: float = 0.01
+    solver: Solver,
+    stack: Stack,
+    model: RobotModel,
+    source: ReferenceSource,
+    q0: np.ndarray,
+    dt: float = 0.01,
+    integration: Integration = DEFAULT_INTEGRATION,
 ) -> LoopResult:
-    """Drive ``solver`` with the project's :class:`~taskctl.controller.Controller` (saturation, Euler then
-    trapezoid integration, clamp to the position limits) along ``source`` from ``q0``, one tick every ``dt``
+    """Drive ``solver`` with the project's :class:`~taskctl.controller.Controller` (scaling into the hard
+    bounds, ``integration``, clamp to the position limits) along ``source`` from ``q0``, one tick every ``dt``
     for ``source.duration`` s. ``bound_excess`` is how far the solver's command left the stack's hard bounds
     of its tick (the controller's clamp would hide a position-limit violation of q itself)."""
     task = stack.task(TASK)
-    controller = Controller(stack, solver, model, dt_nominal=dt)
+    controller = Controller(stack, solver, model, dt_nominal=dt, integration=integration)
     q, qdot = np.asarray(q0, dtype=float).copy(), np.zeros(model.nq)
     steps = int(round(source.duration / dt))
     errors = np.empty((steps, 2))

@@ -27,7 +27,7 @@ def test_tracking_scenario_starts_at_its_start_pose(model, name: str) -> None:
     model.update(scenario.q0)
     start = scenario.source.at(0.0)
     assert np.allclose(pose_error(start.pose, model.frame_pose(scenario.frame)), 0.0, atol=1e-9)
-    assert not start.twist.any()
+    assert np.allclose(start.twist, 0.0, atol=1e-4)  # 0, or csv-smooth's not-a-knot spline start: 3e-5 m/s
     end = scenario.source.at(scenario.duration)
     assert np.allclose(end.twist, 0.0, atol=1e-12)
 

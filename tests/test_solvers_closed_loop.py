@@ -110,8 +110,8 @@ def test_target_beyond_a_joint_limit_never_violates_it(name: str) -> None:
 
 
 # sofar §6.3, "fixed" iCAT (V·P·Vᵀ), HEAD analytic and pre-HEAD JT on the recorded half-circle (limit set
-# "sofar", q0 = 0, 100 Hz, Euler-then-trapezoid integrator): onset max ‖η‖ [mm] and ‖ρ‖ [rad] in [1.0, 1.5) s,
-# steady max/RMS ‖η‖ [mm] in [1.5, 4.95] s, ‖η‖ [mm] after the 1 s rest.
+# "sofar", q0 = 0, 100 Hz, Euler-then-trapezoid integrator in 2020, the default euler here): onset max ‖η‖
+# [mm] and ‖ρ‖ [rad] in [1.0, 1.5) s, steady max/RMS ‖η‖ [mm] in [1.5, 4.95] s, ‖η‖ [mm] after the 1 s rest.
 SOFAR_FIXED = {
     "icat-ik1-minvel": {
         "onset": 5.05,
@@ -145,7 +145,14 @@ def test_recorded_half_circle_reproduces_the_2020_reference_numbers(name: str, s
         "rest": 1e3 * result.position_error[-1],
     }
     for key, expected in SOFAR_FIXED[name].items():
-        assert measured[key] == pytest.approx(expected, rel=0.1), key
+        if key.startswith("onset"):  # the 2020 onset, or better: see below
+            assert measured[key] <= 1.1 * expected, key
+        else:
+            assert measured[key] == pytest.approx(expected, rel=0.1), key
+    if name != "jtranspose":
+        # The 2020 onset spike was the trapezoid's lost half tick at the velocity step; the default euler rule
+        # and FramePose's period-mean twist halve it (measured 2.6 mm / 0.0011 rad for both).
+        assert measured["onset"] < 0.6 * SOFAR_FIXED[name]["onset"]
     assert result.failures == 0 and result.velocity_excess <= 1e-12 and result.bound_excess <= 1e-12
     if name == "analytic6":  # the real arm's Jacobian (not the 2020 6-dof DH model) tracks better
         assert measured["steady_max"] < 0.3

@@ -10,7 +10,10 @@ import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.interpolate import CubicSpline
+from scipy.spatial.transform import Rotation, RotationSpline
 
+from taskctl.geometry import matrix_to_quat
 from taskctl.model import RobotModel
 from taskctl.teleop.sources import HalfCircle, SourceError, Trajectory, make_source
 
@@ -65,38 +68,98 @@ def test_trajectory_interpolates_and_differentiates(tmp_path: Path) -> None:
     rows = [[2.0, 0, 0, 0, 1, 0, 0, 0], [3.0, 1, 0, 0, half, 0, 0, half], [4.0, 1, 2, 0, half, 0, 0, half]]
     source = Trajectory.from_csv(_write(tmp_path / "ref.csv", rows))
     assert source.duration == 2.0
+    # not-a-knot through three rows: one parabola per coordinate, x = 1.5s − 0.5s², y = s² − s (s = t − 2)
     mid = source.at(0.5)
-    np.testing.assert_allclose(mid.pose.translation, [0.5, 0, 0])
-    np.testing.assert_allclose(pin.log3(mid.pose.rotation), [0, 0, np.pi / 4], atol=1e-12)
-    np.testing.assert_allclose(mid.twist, [1, 0, 0, 0, 0, np.pi / 2], atol=1e-12)
-    np.testing.assert_allclose(source.at(1.5).twist, [0, 2, 0, 0, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(mid.pose.translation, [0.625, -0.25, 0], atol=1e-12)
+    np.testing.assert_allclose(mid.twist[:3], [1.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(mid.accel[:3], [-1.0, 2.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(source.at(1.0).pose.translation, [1, 0, 0], atol=1e-12)
+    assert source.at(1.0).pose.rotation @ np.array([1.0, 0, 0]) == pytest.approx([0, 1, 0], abs=1e-12)
     end = source.at(10.0)
     np.testing.assert_allclose(end.pose.translation, [1, 2, 0])
     np.testing.assert_array_equal(end.twist, np.zeros(6))
 
 
+def _random_trajectory(seed: int, n: int = 9, twists: bool = False) -> tuple[Trajectory, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.05, 0.4, n - 1))])
+    quats = rng.normal(size=(n, 4))
+    quats /= np.linalg.norm(quats, axis=1)[:, None]
+    given = rng.normal(size=(n, 6)) if twists else None
+    return Trajectory(t, rng.normal(size=(n, 3)), quats, given), t
+
+
+def _central(source: Trajectory, t: float, h: float = 1e-5) -> tuple[np.ndarray, np.ndarray]:
+    """Twist and acceleration of ``source`` at ``t`` by central differences of its pose and twist."""
+    before, after = source.at(t - h), source.at(t + h)
+    linear = (after.pose.translation - before.pose.translation) / (2 * h)
+    angular = pin.log3(after.pose.rotation @ before.pose.rotation.T) / (2 * h)
+    return np.concatenate([linear, angular]), (after.twist - before.twist) / (2 * h)
+
+
+@pytest.mark.parametrize("twists", [False, True])
+def test_trajectory_twist_and_accel_are_the_derivatives_of_its_pose(twists: bool) -> None:
+    source, t = _random_trajectory(3, twists=twists)
+    for k in range(len(t) - 1):
+        for frac in (0.1, 0.5, 0.9):
+            tk = t[k] + frac * (t[k + 1] - t[k])
+            ref = source.at(tk)
+            twist, accel = _central(source, tk)
+            np.testing.assert_allclose(ref.twist, twist, atol=1e-6 * (1 + np.abs(twist).max()))
+            np.testing.assert_allclose(ref.accel, accel, atol=1e-5 * (1 + np.abs(accel).max()))
+
+
+def test_trajectory_is_scipys_c2_splines() -> None:
+    # The oracle: scipy's CubicSpline for the position, RotationSpline (body-frame rates) for the orientation.
+    source, t = _random_trajectory(5)
+    position = CubicSpline(t, source.positions)
+    rotation = RotationSpline(t, Rotation.from_matrix(source.rotations))
+    for tk in np.linspace(0.0, t[-1] - 1e-9, 37):
+        ref = source.at(tk)
+        R = rotation(tk).as_matrix()
+        np.testing.assert_allclose(ref.pose.translation, position(tk), atol=1e-12)
+        np.testing.assert_allclose(ref.pose.rotation, R, atol=1e-12)
+        np.testing.assert_allclose(ref.twist, np.r_[position(tk, 1), R @ rotation(tk, 1)], atol=1e-9)
+        np.testing.assert_allclose(ref.accel, np.r_[position(tk, 2), R @ rotation(tk, 2)], atol=1e-8)
+    # C² across the rows: no jump in twist or acceleration (RotationSpline makes the angular acceleration
+    # continuous by an iteration: to 1e-4 relative on these random, large rotations between rows)
+    for tk in t[1:-1]:
+        before, after = source.at(tk - 1e-9), source.at(tk)
+        np.testing.assert_allclose(before.twist, after.twist, atol=1e-6)
+        np.testing.assert_allclose(before.accel, after.accel, rtol=1e-3, atol=1e-5)
+
+
 @settings(max_examples=30, deadline=None)
-@given(st.lists(st.floats(0.01, 1.0), min_size=2, max_size=8), st.floats(0, 1))
-def test_trajectory_passes_through_every_row(
-    tmp_path_factory: pytest.TempPathFactory, steps: list[float], frac: float
-) -> None:
+@given(st.lists(st.floats(0.01, 1.0), min_size=2, max_size=8), st.booleans())
+def test_trajectory_passes_through_every_row(steps: list[float], twists: bool) -> None:
     rng = np.random.default_rng(len(steps))
     t = np.concatenate([[0.0], np.cumsum(steps)])
     quats = rng.normal(size=(len(t), 4))
     quats /= np.linalg.norm(quats, axis=1)[:, None]
-    source = Trajectory(t, rng.normal(size=(len(t), 3)), quats)
+    given = rng.normal(size=(len(t), 6)) if twists else None
+    source = Trajectory(t, rng.normal(size=(len(t), 3)), quats, given)
     for k in range(len(t) - 1):
-        # integrating the segment twist from row k lands on row k + 1
         ref = source.at(t[k])
-        dt = t[k + 1] - t[k]
-        np.testing.assert_allclose(
-            ref.pose.translation + ref.twist[:3] * dt, source.positions[k + 1], atol=1e-9
-        )
-        np.testing.assert_allclose(
-            pin.exp3(ref.twist[3:] * dt) @ ref.pose.rotation, source.rotations[k + 1], atol=1e-9
-        )
-        inside = source.at(t[k] + frac * dt)
-        assert np.all(np.isfinite(inside.twist))
+        np.testing.assert_allclose(ref.pose.translation, source.positions[k], atol=1e-12)
+        np.testing.assert_allclose(ref.pose.rotation, source.rotations[k], atol=1e-12)
+        if given is not None:
+            np.testing.assert_allclose(ref.twist, given[k], atol=1e-12)
+        assert np.all(np.isfinite(ref.twist)) and np.all(np.isfinite(ref.accel))
+
+
+def test_trajectory_velocity_columns_are_followed(tmp_path: Path) -> None:
+    source, t = _random_trajectory(7, twists=True)
+    header = "t,x,y,z,qw,qx,qy,qz,vx,vy,vz,wx,wy,wz"
+    rows = []
+    for tk in t:
+        ref = source.at(tk)
+        rows.append([tk, *ref.pose.translation, *matrix_to_quat(ref.pose.rotation), *ref.twist])
+    read = Trajectory.from_csv(_write(tmp_path / "ref.csv", rows, header))
+    for tk in t[:-1]:
+        np.testing.assert_allclose(read.at(tk).twist, source.at(tk).twist, atol=1e-9)
+    ref = read.at(t[-1] - 1e-7)  # the end of the last segment reaches the last row's pose and twist
+    np.testing.assert_allclose(ref.pose.rotation, source.rotations[-1], atol=1e-5)
+    np.testing.assert_allclose(ref.twist, rows[-1][8:], atol=1e-4)
 
 
 @pytest.mark.parametrize(
@@ -109,6 +172,8 @@ def test_trajectory_passes_through_every_row(
         ("t,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n1,0,0,0,1,0\n", "every row needs 8"),
         ("t,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n1,0,0,0,2,0,0,0\n", "not unit"),
         ("t,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n", "≥ 2 rows"),
+        ("t,x,y,z,qw,qx,qy,qz,vx,vy,vz\n0,0,0,0,1,0,0,0,0,0,0\n", "header must be"),
+        ("t,x,y,z,qw,qx,qy,qz,vx,vy,vz,wx,wy,wz\n0,0,0,0,1,0,0,0,0,0,0,0,0,0\n1,0,0,0,1,0,0,0\n", "needs 14"),
         ("", "header must be"),
     ],
 )

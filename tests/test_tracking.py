@@ -40,6 +40,15 @@ def test_first_order_rows_are_twist_plus_gain_times_error() -> None:
     np.testing.assert_allclose(rows.feedforward, twist)
 
 
+def test_first_order_rows_feed_the_twist_averaged_over_the_period() -> None:
+    task = FramePose(FRAME, gain=5.0)
+    twist, accel = np.array([0.01, -0.02, 0.03, 0.1, 0.0, -0.1]), np.array([1.0, 0.0, -2.0, 0.0, 3.0, 0.0])
+    task.set_target(offset_target(np.array([0.02, 0.0, -0.01]), np.zeros(3)), twist, accel)
+    rows = task.rows(state(dt=0.02))
+    np.testing.assert_allclose(task.mean_twist(0.02), twist + 0.01 * accel)
+    np.testing.assert_allclose(rows.lower, twist + 0.01 * accel + 5.0 * rows.error)
+
+
 def test_closed_loop_converges_exponentially() -> None:
     task = FramePose(FRAME, gain=10.0)
     task.set_target(offset_target(np.array([0.03, -0.02, 0.01]), np.array([0.05, -0.04, 0.02])))
@@ -129,7 +138,8 @@ def test_second_order_rows_follow_the_discretised_law() -> None:
     J_minus = ARM.frame_jacobian(FRAME).copy()
     bias = (J_plus - J_minus) / (2 * h) @ qdot_prev
     twist_prev = J @ qdot_prev
-    expected = twist_prev + dt * (accel - bias + kv * (twist - twist_prev) + kp * rows.error)
+    lagged = twist - 0.5 * dt * accel  # the reference's twist at the middle of the last period
+    expected = twist_prev + dt * (accel - bias + kv * (lagged - twist_prev) + kp * rows.error)
     np.testing.assert_allclose(rows.lower, expected, atol=1e-7)
     np.testing.assert_allclose(rows.error, [0.01, 0, 0, 0, 0, 0], atol=1e-12)
 

@@ -3,8 +3,9 @@
 Every source gives poses of the tracked frame (``left_gripper`` by default) in the robot base frame, twists
 ``[v; ω]`` and accelerations ``[a; α]`` in the base frame at the frame's origin, on a clock that starts at 0.
 
-Specs: ``halfcircle``, ``trajectory:FILE`` (CSV ``t,x,y,z,qw,qx,qy,qz``), ``sofar-mat:DIR`` (the 2020 test's
-``ag1/wg1/quatg1halfcircle.mat``) and ``replay:FILE`` (an IMU recording through the estimator pipeline).
+Specs: ``halfcircle``, ``trajectory:FILE`` (CSV ``t,x,y,z,qw,qx,qy,qz[,vx,vy,vz,wx,wy,wz]``),
+``sofar-mat:DIR`` (the 2020 test's ``ag1/wg1/quatg1halfcircle.mat``) and ``replay:FILE`` (an IMU recording
+through the estimator pipeline).
 """
 
 from __future__ import annotations
@@ -15,7 +16,9 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from scipy.interpolate import CubicHermiteSpline, CubicSpline
 from scipy.io import loadmat
+from scipy.spatial.transform import Rotation, RotationSpline
 
 from estimators import Pipeline, PipelineConfig, Recording, read_recording
 from robots.baxter.dh import DH_BASE_IN_WORLD, DH_EE_IN_GRIPPER
@@ -24,6 +27,7 @@ from taskctl.reference import Reference, ReferenceSource
 
 EE_FRAME = "left_gripper"
 TRAJECTORY_HEADER = ("t", "x", "y", "z", "qw", "qx", "qy", "qz")
+TWIST_HEADER = ("vx", "vy", "vz", "wx", "wy", "wz")
 
 
 class SourceError(ValueError):
@@ -109,11 +113,25 @@ class HalfCircle:
 
 class Trajectory:
     """A reference read from a CSV file with header ``t,x,y,z,qw,qx,qy,qz`` (seconds, metres, unit
-    quaternion frame→base), strictly increasing ``t``. Between rows the position moves linearly and the
-    orientation along the geodesic; the twist of each segment is the finite difference of its end rows (so
-    pose and twist agree). The clock starts at the first row; after the last row the pose is held."""
+    quaternion frame→base), strictly increasing ``t``, optionally followed by the velocity columns
+    ``vx,vy,vz,wx,wy,wz`` (twist [m/s, rad/s], base frame, at the frame's origin).
 
-    def __init__(self, t: np.ndarray, positions: np.ndarray, quaternions: np.ndarray) -> None:
+    The pose passes exactly through every row and moves C² in between: the position along
+    ``scipy.interpolate.CubicSpline`` (not-a-knot ends), the orientation along
+    ``scipy.spatial.transform.RotationSpline`` (continuous angular rate and acceleration); twist and
+    acceleration are the analytic derivatives of that pose, so the three agree. With velocity columns the
+    segments are cubic Hermite instead (position and rotation vector), through every row's pose and twist (C¹;
+    the acceleration is piecewise linear). The clock starts at the first row; after the last row the pose is
+    held at rest.
+    """
+
+    def __init__(
+        self,
+        t: np.ndarray,
+        positions: np.ndarray,
+        quaternions: np.ndarray,
+        twists: np.ndarray | None = None,
+    ) -> None:
         t = np.asarray(t, dtype=float)
         positions = np.asarray(positions, dtype=float)
         quaternions = np.asarray(quaternions, dtype=float)
@@ -122,9 +140,12 @@ class Trajectory:
             raise SourceError(
                 f"a trajectory needs ≥ 2 rows of t (n), position (n, 3), quaternion (n, 4); got {n}"
             )
-        if not (
-            np.all(np.isfinite(t)) and np.all(np.isfinite(positions)) and np.all(np.isfinite(quaternions))
-        ):
+        if twists is not None:
+            twists = np.asarray(twists, dtype=float)
+            if twists.shape != (n, 6):
+                raise SourceError(f"trajectory twists must be (n, 6), got {twists.shape}")
+        arrays = (t, positions, quaternions) if twists is None else (t, positions, quaternions, twists)
+        if not all(np.all(np.isfinite(a)) for a in arrays):
             raise SourceError("trajectory values must be finite (found NaN or inf)")
         if np.any(np.diff(t) <= 0):
             k = int(np.flatnonzero(np.diff(t) <= 0)[0])
@@ -138,17 +159,15 @@ class Trajectory:
         self.t0 = t[0]
         self.times = t - t[0]
         self.positions = positions
-        self.rotations = np.array(
-            [pin.Quaternion(*(qt / nq)).toRotationMatrix() for qt, nq in zip(quaternions, norms, strict=True)]
-        )
-        dt = np.diff(self.times)[:, None]
-        self.v = np.diff(positions, axis=0) / dt
-        self.omega = (
-            np.array(
-                [pin.log3(r1 @ r0.T) for r0, r1 in zip(self.rotations[:-1], self.rotations[1:], strict=True)]
-            )
-            / dt
-        )
+        unit = quaternions / norms[:, None]
+        self.rotations = np.array([pin.Quaternion(*qt).toRotationMatrix() for qt in unit])
+        if twists is None:
+            self._position_coeffs = CubicSpline(self.times, positions).c
+            spline = RotationSpline(self.times, Rotation.from_matrix(self.rotations))
+            self._rotvec_coeffs = spline.interpolator.c  # R(t) = R_k·exp(θ(t)) on segment k, θ(t_k) = 0
+        else:
+            self._position_coeffs = CubicHermiteSpline(self.times, positions, twists[:, :3]).c
+            self._rotvec_coeffs = _rotation_hermite(self.times, self.rotations, twists[:, 3:])
         self.duration = float(self.times[-1])
 
     @classmethod
@@ -160,20 +179,22 @@ class Trajectory:
         with path.open(newline="") as f:
             rows = list(csv.reader(f))
         header = tuple(c.strip() for c in rows[0]) if rows else ()
-        if header != TRAJECTORY_HEADER:
+        if header not in (TRAJECTORY_HEADER, TRAJECTORY_HEADER + TWIST_HEADER):
             raise SourceError(
-                f"{path}: header must be {','.join(TRAJECTORY_HEADER)}, got {','.join(header)!r}"
+                f"{path}: header must be {','.join(TRAJECTORY_HEADER)}[,{','.join(TWIST_HEADER)}], "
+                f"got {','.join(header)!r}"
             )
         body = [row for row in rows[1:] if row]
         for number, row in enumerate(body, start=2):
-            if len(row) != len(TRAJECTORY_HEADER):
-                raise SourceError(f"{path}: every row needs {len(TRAJECTORY_HEADER)} values (line {number})")
+            if len(row) != len(header):
+                raise SourceError(f"{path}: every row needs {len(header)} values (line {number})")
         try:
-            data = np.array([[float(c) for c in row] for row in body], dtype=float).reshape(-1, 8)
+            data = np.array([[float(c) for c in row] for row in body], dtype=float).reshape(-1, len(header))
         except ValueError as exc:
             raise SourceError(f"{path}: non-numeric value ({exc})") from None
+        twists = data[:, 8:14] if len(header) > 8 else None
         try:
-            return cls(data[:, 0], data[:, 1:4], data[:, 4:8])
+            return cls(data[:, 0], data[:, 1:4], data[:, 4:8], twists)
         except SourceError as exc:
             raise SourceError(f"{path}: {exc}") from None
 
@@ -183,8 +204,67 @@ class Trajectory:
             return Reference(t, pin.SE3(self.rotations[-1], self.positions[-1]))
         k = int(np.searchsorted(self.times, t, side="right")) - 1
         s = t - self.times[k]
-        pose = pin.SE3(pin.exp3(self.omega[k] * s) @ self.rotations[k], self.positions[k] + self.v[k] * s)
-        return Reference(t, pose, np.concatenate([self.v[k], self.omega[k]]))
+        p, v, a = _cubic(self._position_coeffs[:, k], s)
+        theta, theta_dot, theta_ddot = _cubic(self._rotvec_coeffs[:, k], s)
+        rotation = self.rotations[k] @ pin.exp3(theta)
+        omega_body = pin.Jexp3(theta) @ theta_dot
+        alpha_body = _angular_acceleration(theta, theta_dot, theta_ddot)
+        twist = np.concatenate([v, rotation @ omega_body])
+        accel = np.concatenate([a, rotation @ alpha_body])  # d/dt(R·ω_b) = R·ω̇_b (ω_b × ω_b = 0)
+        return Reference(t, pin.SE3(rotation, p), twist, accel)
+
+
+def _cubic(c: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Value, first and second derivative at ``s`` of a cubic with coefficients ``c`` (4, m), highest power
+    first (``scipy.interpolate.PPoly`` order)."""
+    value = ((c[0] * s + c[1]) * s + c[2]) * s + c[3]
+    rate = (3.0 * c[0] * s + 2.0 * c[1]) * s + c[2]
+    return value, rate, 6.0 * c[0] * s + 2.0 * c[1]
+
+
+def _rotation_hermite(times: np.ndarray, rotations: np.ndarray, omegas: np.ndarray) -> np.ndarray:
+    """Cubic Hermite coefficients (4, n − 1, 3) of the rotation vector θ of each segment, ``R(t) =
+    R_k·exp(θ(t))``, through ``R_k`` and ``R_{k+1}`` with base-frame angular velocities ``omegas`` at both
+    ends (body rate ``ω_b = Jexp3(θ)·θ̇``)."""
+    count = len(times) - 1
+    coeffs = np.zeros((4, count, 3))
+    for k in range(count):
+        h = times[k + 1] - times[k]
+        end = pin.log3(rotations[k].T @ rotations[k + 1])
+        m0 = rotations[k].T @ omegas[k]
+        m1 = pin.Jlog3(pin.exp3(end)) @ (rotations[k + 1].T @ omegas[k + 1])
+        coeffs[0, k] = (h * (m0 + m1) - 2.0 * end) / h**3
+        coeffs[1, k] = (3.0 * end - h * (2.0 * m0 + m1)) / h**2
+        coeffs[2, k] = m0
+    return coeffs
+
+
+def _angular_acceleration(theta: np.ndarray, rate: np.ndarray, accel: np.ndarray) -> np.ndarray:
+    """Body-frame angular acceleration d/dt(Jexp3(θ)·θ̇) of ``R_k·exp(θ)`` [rad/s²].
+
+    With ``x = |θ|``, ``Jexp3(θ)·θ̇ = θ̇ − a(x)·θ×θ̇ + b(x)·θ×(θ×θ̇)``, ``a = (1 − cos x)/x²``,
+    ``b = (x − sin x)/x³``; its derivative is ``Jexp3(θ)·θ̈ − ȧ·θ×θ̇ + ḃ·θ×(θ×θ̇) + b·θ̇×(θ×θ̇)`` with
+    ``ȧ = a'(x)/x·θ·θ̇``, ``ḃ = b'(x)/x·θ·θ̇`` (Taylor series below x = 1e-2)."""
+    x2 = float(theta @ theta)
+    x = math.sqrt(x2)
+    if x < 1e-2:
+        b = 1.0 / 6.0 - x2 / 120.0
+        da, db = -1.0 / 12.0 + x2 / 180.0, -1.0 / 60.0 + x2 / 1260.0
+    else:
+        sin, cos = math.sin(x), math.cos(x)
+        b = (x - sin) / (x2 * x)
+        da, db = (
+            (x * sin - 2.0 * (1.0 - cos)) / (x2 * x2),
+            (x * (1.0 - cos) - 3.0 * (x - sin)) / (x2 * x2 * x),
+        )
+    theta_x_rate = pin.skew(theta) @ rate
+    dot = float(theta @ rate)
+    return (
+        pin.Jexp3(theta) @ accel
+        - da * dot * theta_x_rate
+        + db * dot * (pin.skew(theta) @ theta_x_rate)
+        + b * (pin.skew(rate) @ theta_x_rate)
+    )
 
 
 class SofarMat:
