@@ -120,6 +120,17 @@ class Controller:
         self.solver.reset()
         self.stack.reset()
 
+    def warm_up(self, q: np.ndarray) -> Step:
+        """Take one step at ``q`` [rad] and forget it (as ``reset`` does; the counters are left as they were):
+        the numba kernels are compiled (on a first run, 10–25 s) or loaded from their cache and the solver's
+        buffers are built, so that the first step of a real-time loop runs at its normal speed. The tasks
+        need their targets; returns the step (``ok`` tells whether the stack solves at ``q``)."""
+        counts = self.steps, self.failures, self.scaled
+        step = self.step(q, 0.0)
+        self.reset()
+        self.steps, self.failures, self.scaled = counts
+        return step
+
     def step(self, q: np.ndarray, t: float) -> Step:
         """One control step from the measured joint positions ``q`` [rad] at time ``t`` [s].
 

@@ -108,6 +108,19 @@ def test_non_numbers_are_refused_as_times_with_their_type(t) -> None:
         controller.step(Q0, t)
 
 
+def test_warm_up_leaves_the_controller_as_a_fresh_one() -> None:
+    stack = holding_stack()
+    controller = Controller(stack, HQP(stack), ARM)
+    warm = controller.warm_up(Q0 + 0.01)
+    assert warm.ok and controller.steps == 0 and controller.failures == 0
+    fresh_stack = holding_stack()
+    fresh = Controller(fresh_stack, HQP(fresh_stack), ARM)
+    for t in (3.0, 3.01):
+        a, b = controller.step(Q0, t), fresh.step(Q0, t)
+        assert a.dt == b.dt
+        np.testing.assert_allclose(a.q_next, b.q_next, atol=1e-12)
+
+
 def test_dt_is_measured_and_bounded() -> None:
     solver = ConstantSolver(holding_stack(), np.zeros(7))
     controller = Controller(solver.stack, solver, ARM, dt_nominal=0.01, dt_min=1e-3, dt_max=0.05)

@@ -283,3 +283,20 @@ def test_set_default_and_stop_move_the_physics_simulator_too(model: RobotModel, 
     for k in range(20, 40):
         session.tick(k * DT)  # idle: the servos hold the start configuration
     np.testing.assert_allclose(sim.read()[0], q, atol=1e-4)
+
+
+def test_warm_up_takes_one_solve_of_a_controller_tracker_and_forgets_it(model, tmp_path: Path) -> None:
+    from taskctl.teleop.tracker import ControllerTracker
+
+    session, _, sink, messages = _session(model, tmp_path)
+    assert session.warm_up() == 0.0  # (RampTracker cannot warm up)
+    tracker = ControllerTracker(model)
+    session.tracker = tracker
+    assert session.warm_up() > 0.0 and not messages
+    controller = tracker.controller
+    assert controller.steps == 0 and controller.failures == 0 and controller._t_prev is None
+    np.testing.assert_array_equal(controller._qdot_prev, np.zeros(model.nq))
+    session.command("start")
+    session.tick(0.0)
+    assert controller.steps == 1 and controller.failures == 0
+    session.close()

@@ -77,6 +77,8 @@ def test_end_of_input_exits_in_order(tmp_path: Path) -> None:
         timeout=60,
     )
     assert done.returncode == 0
+    assert "warming up" in done.stdout and "ready in" in done.stdout  # said before the loop's output
+    assert done.stdout.index("ready in") < done.stdout.index("ticks in")
     assert [text for _, text in read_joint_log(log).events][-1] == "exit -> exiting"
 
 

@@ -41,7 +41,8 @@ def run(args: argparse.Namespace) -> int:
     mode = "kinematic" if args.kinematic else "physics"
     print(
         f"half-circle on the MuJoCo Baxter ({mode}, solver {args.solver}, limits {args.limits}, "
-        f"{args.integration} integration)"
+        f"{args.integration} integration); warming up first (a first run compiles the kernels, 10–25 s)",
+        flush=True,
     )
     try:
         result = run_headless(

@@ -61,6 +61,11 @@ def run(args: argparse.Namespace) -> int:
         f"teleop: source {args.source}, solver {args.solver}, {args.rate:g} Hz, log {args.log}\n{HELP}",
         flush=True,
     )
+    print(
+        "warming up: one solve before the real-time loop (a first run compiles the kernels, 10–25 s) …",
+        flush=True,
+    )
+    print(f"ready in {session.warm_up():.1f} s", flush=True)
     threading.Thread(target=read_commands, args=(session, sys.stdin), daemon=True).start()
     loop = RateLoop(args.rate, realtime=True)
     try:

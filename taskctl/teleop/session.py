@@ -79,6 +79,13 @@ class Sink(Protocol):
 
 
 @runtime_checkable
+class WarmStartable(Protocol):
+    """A tracker that can take a solve before the loop starts (compiling or loading its kernels)."""
+
+    def warm_up(self, q: np.ndarray) -> bool: ...
+
+
+@runtime_checkable
 class Calibratable(Protocol):
     """A source that can align the operator's device with the end effector."""
 
@@ -153,6 +160,19 @@ class Session:
     def source_time(self) -> float:
         """Time on the source's clock [s]."""
         return self._source_t
+
+    def warm_up(self) -> float:
+        """Before the loop starts: let the tracker take one solve at the start configuration (numba kernels
+        compiled on a first run, loaded from their cache otherwise), so that the first tick runs at its normal
+        speed. Returns the time taken [s] (0 for a tracker that cannot warm up); a failed solve is said."""
+        if not isinstance(self.tracker, WarmStartable):
+            return 0.0
+        began = time.perf_counter()
+        with self._lock:
+            solved = self.tracker.warm_up(self._q_default.copy())
+        if not solved:
+            self._say("warm-up: the solver failed at the start configuration (see the log)")
+        return time.perf_counter() - began
 
     # -- commands -------------------------------------------------------------------------------------------
 

@@ -55,6 +55,7 @@ def run_headless(
     tracker = ControllerTracker(model, solver, period=1.0 / rate, integration=integration)
     with JointLogWriter(log_path, model.joint_names) as log:
         session = Session(model, tracker, sim, make_source, q0, log=log, exit_when_done=True)
+        session.warm_up()  # (the first tick's time is then a normal tick's)
         session.command("start")
         stats = RateLoop(rate, realtime=False).run(session.tick)
     sim.close()
@@ -96,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
         model = baxter.load(limits=args.limits)
         q0 = baxter.neutral() if args.q0 is None else parse_q(args.q0, model)
         source = Trajectory.from_csv(args.reference)
+        print("tracking; warming up first (a first run compiles the kernels, 10–25 s)", flush=True)
         result = run_headless(
             model,
             lambda _: source,

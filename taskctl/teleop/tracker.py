@@ -10,6 +10,7 @@ from taskctl.reference import Reference
 from taskctl.solvers import make
 from taskctl.teleop.session import Command
 from tasks.standard import standard_stack
+from tasks.tracking import FrameTarget
 
 EE_FRAME = "left_gripper"
 
@@ -44,6 +45,16 @@ class ControllerTracker:
 
     def reset(self, q: np.ndarray) -> None:
         self.controller.reset()
+
+    def warm_up(self, q: np.ndarray) -> bool:
+        """One solve at ``q`` [rad] with every frame held where it is, then forgotten (see
+        ``Controller.warm_up``); True when it solved."""
+        model = self.controller.model
+        model.update(q)
+        for task in self.controller.stack.tasks():
+            if isinstance(task, FrameTarget):
+                task.set_target_from_model(model)
+        return self.controller.warm_up(q).ok
 
     def track(self, q: np.ndarray, t: float, ref: Reference) -> Command:
         self.task.set_target(ref)
