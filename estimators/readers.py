@@ -138,10 +138,12 @@ def read_rosbag(path: str | Path, topic: str | None = None) -> Recording:
     Time is the message header stamp. The orientation is used when the message provides one (covariance[0] is
     not −1 and the quaternion is not all zeros); ROS order ``(x, y, z, w)`` is converted to ``(w, x, y, z)``.
     """
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-
     path = Path(path)
+    try:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+    except ModuleNotFoundError:
+        raise ValueError(f"{path}: reading ROS bags needs rosbags: pip install 'taskctl[ros]'") from None
     bag = path.parent if path.suffix in (".db3", ".mcap") else path
     store = Stores.ROS1_NOETIC if bag.suffix == ".bag" else Stores.ROS2_HUMBLE
     with AnyReader([bag], default_typestore=get_typestore(store)) as reader:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -128,6 +129,12 @@ def test_rosbag_without_orientation(tmp_path: Path, sim) -> None:
 
 def _entry(name: str, t: float, **values: float) -> dict:
     return {"name": name, "time": int(1.7e18 + t * 1e9), "values": values}
+
+
+def test_rosbag_without_rosbags_names_the_extra(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "rosbags.highlevel", None)  # (importing it raises ModuleNotFoundError)
+    with pytest.raises(ValueError, match=r"pip install 'taskctl\[ros\]'"):
+        read_rosbag(tmp_path / "trip.bag")
 
 
 def test_sensor_logger_messages(tmp_path: Path, sim) -> None:
