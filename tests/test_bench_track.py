@@ -49,6 +49,19 @@ def test_selection_and_options_reach_the_jobs() -> None:
     assert jobs[0].options.quick
 
 
+def test_the_integration_rule_reaches_the_jobs_and_the_controller() -> None:
+    from benchmarks.runner import Rig
+    from robots import baxter
+
+    assert {j.integration for j in track.jobs_from(_args())} == {"euler"}
+    jobs = track.jobs_from(_args("--scenario", "retract", "--solver", "hqp", "--integration", "trapezoid"))
+    assert [j.integration for j in jobs] == ["trapezoid"]
+    rig = Rig("hqp", baxter.load().neutral(), kinematic=True, integration=jobs[0].integration)
+    assert rig.controller.integration == "trapezoid"
+    with pytest.raises(SystemExit):
+        _args("--integration", "rk4")
+
+
 def test_bad_arguments(capsys) -> None:
     assert main(["bench", "track", "--jobs", "0"]) == 2
     assert "--jobs" in capsys.readouterr().err
