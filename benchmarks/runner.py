@@ -56,7 +56,7 @@ from benchmarks.scenarios import (
 )
 from robots import baxter
 from taskctl import solvers
-from taskctl.controller import Controller, Step
+from taskctl.controller import DEFAULT_INTEGRATION, Controller, Integration, Step
 from taskctl.geometry import pose_error
 from taskctl.metrics import SelfDistance, limit_violations, summarize
 from taskctl.model import RobotModel
@@ -103,6 +103,7 @@ class Job:
         options: scenario options (quick, random-reach count and seed, data folder).
         params: (name, value) pairs: ``SOLVER_PARAMS`` for the solver, keyword arguments of
             ``tasks.standard.standard_stack`` otherwise (defaults where absent).
+        integration: the controller's integration rule (``taskctl.controller.INTEGRATIONS``).
     """
 
     scenario: str
@@ -110,6 +111,7 @@ class Job:
     kinematic: bool = False
     options: ScenarioOptions = field(default_factory=ScenarioOptions)
     params: Params = ()
+    integration: Integration = DEFAULT_INTEGRATION
 
 
 class Rig:
@@ -120,16 +122,26 @@ class Rig:
         q_posture: the posture task's preferred configuration [rad].
         kinematic: kinematic instead of physics simulation.
         params: stack and solver parameters (see ``Job``).
+        integration: the controller's integration rule.
     """
 
-    def __init__(self, solver: str, q_posture: np.ndarray, kinematic: bool, params: Params = ()) -> None:
+    def __init__(
+        self,
+        solver: str,
+        q_posture: np.ndarray,
+        kinematic: bool,
+        params: Params = (),
+        integration: Integration = DEFAULT_INTEGRATION,
+    ) -> None:
         self.model = baxter.load()
         stack_options = {k: v for k, v in params if k not in SOLVER_PARAMS}
         self.stack = standard_stack(self.model, q_posture=q_posture, **stack_options)
         self.task = self.stack.task("FramePose[left_gripper]")
         solver_options = {k: v for k, v in params if k in SOLVER_PARAMS}
         self.solver = _make_solver(solver, self.stack, self.model, **solver_options)
-        self.controller = Controller(self.stack, self.solver, self.model, dt_nominal=DT)
+        self.controller = Controller(
+            self.stack, self.solver, self.model, dt_nominal=DT, integration=integration
+        )
         self.sim = MujocoSim(self.model, baxter.mujoco_model(scene=False), period=DT, kinematic=kinematic)
 
     def reset(self, q0: np.ndarray) -> None:
@@ -484,10 +496,10 @@ def run_part(part: Part) -> PartResult:
         return PartResult(0.0, CaseResult(job.scenario, job.solver, note=str(exc)))
     if isinstance(scenario, ReachScenario):
         goals = range(part.index, len(scenario.goals), part.count)
-        rig = Rig(job.solver, model.neutral(), True, job.params)
+        rig = Rig(job.solver, model.neutral(), True, job.params, job.integration)
         outcomes = run_reach(scenario, rig, goals)
         return PartResult(time.perf_counter() - started, outcomes=outcomes)
-    result = run_tracking(scenario, Rig(job.solver, scenario.q0, job.kinematic, job.params))
+    result = run_tracking(scenario, Rig(job.solver, scenario.q0, job.kinematic, job.params, job.integration))
     return PartResult(time.perf_counter() - started, result)
 
 

@@ -18,6 +18,7 @@ from benchmarks import launch, scenarios
 from benchmarks.plots import plot_all
 from benchmarks.report import write
 from benchmarks.runner import Job, solver_names
+from taskctl.controller import DEFAULT_INTEGRATION, INTEGRATIONS
 
 DEFAULT_OUT = Path("out/bench")
 
@@ -31,6 +32,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR", help="report and plot folder")
     launch.add_arguments(parser)
     launch.add_scenario_arguments(parser)
+    parser.add_argument(
+        "--integration", choices=INTEGRATIONS, default=DEFAULT_INTEGRATION,
+        help=f"the controller's integration rule (default {DEFAULT_INTEGRATION})",
+    )  # fmt: skip
 
 
 def jobs_from(args: argparse.Namespace) -> list[Job]:
@@ -38,7 +43,9 @@ def jobs_from(args: argparse.Namespace) -> list[Job]:
     options = launch.options_from(args)
     ordered = launch.reach_first(args.scenario or scenarios.names())
     return [
-        Job(s, solver, args.kinematic, options) for s in ordered for solver in args.solver or solver_names()
+        Job(s, solver, args.kinematic, options, integration=args.integration)
+        for s in ordered
+        for solver in args.solver or solver_names()
     ]
 
 
@@ -57,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
     results = grid.results
     meta = {
         "kinematic": args.kinematic,
+        "integration": args.integration,
         "quick": args.quick,
         **launch.meta(grid, engine),
         "seed": args.seed,

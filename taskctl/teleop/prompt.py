@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import TextIO
 
 from robots import baxter
+from taskctl.cli import numbers
 from taskctl.sim import MujocoSim
 from taskctl.teleop import phone
 from taskctl.teleop.joint_log import JointLogWriter
@@ -41,7 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_common_arguments(parser)
     parser.add_argument("--viewer", action="store_true", help="open MuJoCo's viewer (needs a display)")
-    parser.add_argument("--q0", default=None, help="start configuration Q1,…,Q7 [rad] (default: neutral)")
+    parser.add_argument("--q0", type=numbers, help="start configuration Q1,…,Q7 [rad] (default: neutral)")
     parser.add_argument("--limits", default="urdf", choices=sorted(baxter.LIMIT_SETS), help="joint limit set")
     parser.add_argument("--rate", type=_positive, default=RATE_HZ, help="control rate [Hz]")
     parser.add_argument("--log", type=Path, default=Path("out/teleop/log.csv"), help="joint log CSV")
@@ -59,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             make_source(args.source, model, q0)  # fail before opening anything
             factory, notify = (lambda q: make_source(args.source, model, q)), _say
-        tracker = ControllerTracker(model, args.solver, period=1.0 / args.rate)
+        tracker = ControllerTracker(model, args.solver, period=1.0 / args.rate, integration=args.integration)
         sim = MujocoSim(model, baxter.mujoco_model(), 1.0 / args.rate, args.kinematic, viewer=args.viewer)
     except (SourceError, ValueError, KeyError, RuntimeError) as exc:
         print(f"taskctl teleop: error: {exc}", file=sys.stderr)
@@ -70,6 +71,11 @@ def run(args: argparse.Namespace) -> int:
         f"teleop: source {args.source}, solver {args.solver}, {args.rate:g} Hz, log {args.log}\n{HELP}",
         flush=True,
     )
+    print(
+        "warming up: one solve before the real-time loop (a first run compiles the kernels, 10–25 s) …",
+        flush=True,
+    )
+    print(f"ready in {session.warm_up():.1f} s", flush=True)
     if live is not None:
         try:
             live.start(session)

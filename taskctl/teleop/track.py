@@ -7,13 +7,15 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from robots import baxter
+from taskctl.cli import numbers
+from taskctl.controller import DEFAULT_INTEGRATION, INTEGRATIONS, Integration
 from taskctl.model import RobotModel
 from taskctl.reference import ReferenceSource
 from taskctl.sim import MujocoSim
@@ -45,14 +47,16 @@ def run_headless(
     kinematic: bool = False,
     video: Path | None = None,
     rate: float = RATE_HZ,
+    integration: Integration = DEFAULT_INTEGRATION,
 ) -> RunResult:
     """Play a finite source to its end on the MuJoCo Baxter (virtual clock at ``rate`` Hz), from ``q0`` [rad].
     Every error in the summary is measured on the simulated robot, and so are ``min_distance_m`` and
     ``penetrations`` (see :class:`taskctl.metrics.SelfDistance`)."""
     sim = MujocoSim(model, baxter.mujoco_model(), period=1.0 / rate, kinematic=kinematic, video=video)
-    tracker = ControllerTracker(model, solver, period=1.0 / rate)
+    tracker = ControllerTracker(model, solver, period=1.0 / rate, integration=integration)
     with JointLogWriter(log_path, model.joint_names) as log:
         session = Session(model, tracker, sim, make_source, q0, log=log, exit_when_done=True)
+        session.warm_up()  # (the first tick's time is then a normal tick's)
         session.command("start")
         stats = RateLoop(rate, realtime=False).run(session.tick)
     sim.close()
@@ -60,26 +64,30 @@ def run_headless(
     return RunResult({**summary, **sim.self_distances.summary()}, stats, log_path)
 
 
-def parse_q(text: str, model: RobotModel) -> np.ndarray:
-    """A configuration from ``"q1,…,qn"`` [rad]; ``ValueError`` if malformed or outside the limits."""
-    q = model.check_q(np.array([float(v) for v in text.replace(" ", "").split(",")]))
+def parse_q(values: Sequence[float], model: RobotModel) -> np.ndarray:
+    """A configuration from ``--q0``'s values [rad]; ``ValueError`` if malformed or outside the limits."""
+    q = model.check_q(np.array(values, dtype=float))
     if np.any(q < model.q_min) or np.any(q > model.q_max):
         raise ValueError(f"q0 outside the joint limits of {model.name}: {q.tolist()}")
     return q
 
 
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options shared by demo, track and teleop: solver, limit set, kinematic mode."""
+    """Options shared by demo, track and teleop: solver, kinematic mode, integration rule."""
     parser.add_argument("--solver", default="hqp", help="solver of the registry (taskctl solvers)")
     parser.add_argument(
         "--kinematic", action="store_true", help="write q directly instead of simulating physics"
     )
+    parser.add_argument(
+        "--integration", choices=INTEGRATIONS, default=DEFAULT_INTEGRATION,
+        help=f"the controller's integration rule (default {DEFAULT_INTEGRATION})",
+    )  # fmt: skip
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("reference", type=Path, help="reference CSV t,x,y,z,qw,qx,qy,qz (left_gripper, base)")
     add_common_arguments(parser)
-    parser.add_argument("--q0", default=None, help="start configuration Q1,…,Q7 [rad] (default: neutral)")
+    parser.add_argument("--q0", type=numbers, help="start configuration Q1,…,Q7 [rad] (default: neutral)")
     parser.add_argument("--limits", default="urdf", choices=sorted(baxter.LIMIT_SETS), help="joint limit set")
     parser.add_argument("--out", type=Path, required=True, help="joint log CSV to write")
     parser.add_argument("--json", type=Path, required=True, help="summary JSON to write")
@@ -90,8 +98,15 @@ def run(args: argparse.Namespace) -> int:
         model = baxter.load(limits=args.limits)
         q0 = baxter.neutral() if args.q0 is None else parse_q(args.q0, model)
         source = Trajectory.from_csv(args.reference)
+        print("tracking; warming up first (a first run compiles the kernels, 10–25 s)", flush=True)
         result = run_headless(
-            model, lambda _: source, solver=args.solver, q0=q0, log_path=args.out, kinematic=args.kinematic
+            model,
+            lambda _: source,
+            solver=args.solver,
+            q0=q0,
+            log_path=args.out,
+            kinematic=args.kinematic,
+            integration=args.integration,
         )
     except (SourceError, ValueError, KeyError, OSError) as exc:
         print(f"taskctl track: error: {exc}", file=sys.stderr)

@@ -4,20 +4,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from taskctl.controller import Controller
+from taskctl.controller import DEFAULT_INTEGRATION, Controller, Integration
 from taskctl.model import RobotModel
 from taskctl.reference import Reference
 from taskctl.solvers import make
 from taskctl.teleop.session import Command
 from tasks.standard import standard_stack
+from tasks.tracking import FrameTarget
 
 EE_FRAME = "left_gripper"
 
 
 class ControllerTracker:
     """Tracks ``frame`` with ``tasks.standard.standard_stack``, the registry solver ``solver`` and
-    ``taskctl.controller.Controller`` (measured and bounded dt, velocity saturation, Euler-then-trapezoid
-    integration, position clamping). A failed solve holds position, as does a solver that raises; the
+    ``taskctl.controller.Controller`` (measured and bounded dt, uniform scaling into the hard bounds,
+    ``integration`` rule, position clamping). A failed solve holds position, as does a solver that raises; the
     command's status is then ``failed: <reason>``.
 
     Args:
@@ -25,17 +26,35 @@ class ControllerTracker:
         solver: a name of ``taskctl.solvers.names()``.
         period: the nominal control period [s] (the first step after a reset).
         frame: the tracked frame.
+        integration: the controller's integration rule.
     """
 
     def __init__(
-        self, model: RobotModel, solver: str = "hqp", period: float = 0.01, frame: str = EE_FRAME
+        self,
+        model: RobotModel,
+        solver: str = "hqp",
+        period: float = 0.01,
+        frame: str = EE_FRAME,
+        integration: Integration = DEFAULT_INTEGRATION,
     ) -> None:
         self.stack = standard_stack(model, frame)
         self.task = self.stack.task(f"FramePose[{frame}]")
-        self.controller = Controller(self.stack, make(solver, self.stack), model, dt_nominal=period)
+        self.controller = Controller(
+            self.stack, make(solver, self.stack), model, dt_nominal=period, integration=integration
+        )
 
     def reset(self, q: np.ndarray) -> None:
         self.controller.reset()
+
+    def warm_up(self, q: np.ndarray) -> bool:
+        """One solve at ``q`` [rad] with every frame held where it is, then forgotten (see
+        ``Controller.warm_up``); True when it solved."""
+        model = self.controller.model
+        model.update(q)
+        for task in self.controller.stack.tasks():
+            if isinstance(task, FrameTarget):
+                task.set_target_from_model(model)
+        return self.controller.warm_up(q).ok
 
     def track(self, q: np.ndarray, t: float, ref: Reference) -> Command:
         self.task.set_target(ref)
