@@ -16,6 +16,7 @@ from taskctl.model import RobotModel
 from taskctl.solution import Solution, Solver
 from taskctl.stack import Stack
 from taskctl.task import State
+from taskctl.transition import DEFAULT_DURATION, BlendedSolver
 
 
 @dataclass
@@ -78,11 +79,22 @@ class Controller:
 
     def reset(self) -> None:
         """Forget all history: previous time and command (the next step is an Euler step at ``dt_nominal``),
-        the solver's warm starts and the tasks' internal state. ``failures`` and ``steps`` keep counting."""
+        the solver's warm starts and the tasks' internal state. ``failures`` and ``steps`` keep counting. A
+        running transition ends: the changed stack is used from the next step on."""
+        self._finish_transition()
         self._t_prev = None
         self._qdot_prev = np.zeros(self.model.nq)
         self.solver.reset()
         self.stack.reset()
+
+    def switch(self, solver: Solver, duration: float = DEFAULT_DURATION) -> None:
+        """Change to ``solver`` (on a changed stack: a task added, removed or re-masked; the same hard limits)
+        without a velocity step: from the next step on, the command ramps from the current solver's to the new
+        one's over ``duration`` seconds (0: a hard switch), see :class:`taskctl.transition.BlendedSolver`.
+        ``stack`` is the new one at once (targets set on tasks the two stacks share reach both solves)."""
+        solver.reset()
+        self.solver = BlendedSolver(self.solver, solver, duration)
+        self.stack = solver.stack
 
     def step(self, q: np.ndarray, t: float) -> Step:
         """One control step from the measured joint positions ``q`` [rad] at time ``t`` [s].
@@ -95,6 +107,8 @@ class Controller:
         dt = self._period(t)
         first = self._t_prev is None
         solution = self.solver.solve(State(self.model, q, self._qdot_prev, dt, t))
+        if isinstance(self.solver, BlendedSolver) and self.solver.done(t):
+            self._finish_transition()
         self._t_prev = float(t)
         self.steps += 1
         if not solution.ok:
@@ -108,6 +122,10 @@ class Controller:
         q_next = np.minimum(np.maximum(q + dt * rate, self.model.q_min), self.model.q_max)
         self._qdot_prev = qdot
         return Step(qdot.copy(), q_next, dt, solution)
+
+    def _finish_transition(self) -> None:
+        while isinstance(self.solver, BlendedSolver):
+            self.solver = self.solver.target
 
     def _period(self, t: float) -> float:
         if not isinstance(t, int | float | np.floating) or not math.isfinite(t):

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -87,6 +87,42 @@ class Stack:
             return self._by_name[name]
         except KeyError:
             raise KeyError(f"no task named {name!r}; tasks: {sorted(self._by_name)}") from None
+
+    def replaced(self, name: str, task: Task) -> Stack:
+        """A new stack with the same limits and levels, ``task`` in the place (and weight) of the task called
+        ``name`` (e.g. a re-masked tracking task); this stack is unchanged."""
+        self.task(name)
+        return self._edited(lambda t, w: [(task, w)] if t.name == name else [(t, w)])
+
+    def without(self, name: str) -> Stack:
+        """A new stack without the task called ``name`` (a level left empty is dropped)."""
+        self.task(name)
+        return self._edited(lambda t, w: [] if t.name == name else [(t, w)])
+
+    def with_task(self, task: Task, level: int, weight: float = 1.0) -> Stack:
+        """A new stack with ``task`` added to ``level`` (``len(levels)``: a new lowest level, with the
+        damping of the lowest one)."""
+        if not 0 <= level <= len(self.levels):
+            raise ValueError(f"level {level} is not in 0..{len(self.levels)}")
+        levels = list(self.levels)
+        if level == len(levels):
+            levels.append(replace(levels[-1], tasks=()))
+        levels[level] = replace(levels[level], tasks=(*levels[level].tasks, _entry((task, weight))))
+        return Stack._of(levels, self.limits)
+
+    def _edited(self, edit: Callable[[Task, float], list[tuple[Task, float]]]) -> Stack:
+        levels = [replace(lv, tasks=tuple(x for t, w in lv.tasks for x in edit(t, w))) for lv in self.levels]
+        return Stack._of([lvl for lvl in levels if lvl.tasks], self.limits)
+
+    @classmethod
+    def _of(cls, levels: list[Level], limits: list[Limit]) -> Stack:
+        return cls(
+            [lvl.tasks for lvl in levels],
+            limits,
+            [lvl.damping for lvl in levels],
+            [lvl.singular_damping for lvl in levels],
+            [lvl.singular_threshold for lvl in levels],
+        )
 
     def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """Intersection of all hard limits' bounds on qdot [rad/s] (±inf where nothing bounds a joint)."""

@@ -165,7 +165,7 @@ def test_calibration_while_running_keeps_running(model: RobotModel, tmp_path: Pa
 def test_halfcircle_needs_no_calibration_and_has_no_clutch(model: RobotModel, tmp_path: Path) -> None:
     session, _, _, _ = _session(model, tmp_path)
     assert session.command("calibration") == "this source needs no calibration"
-    assert session.command("clutch on") == "this source has no clutch"
+    assert session.command("clutch on") == "clutch already on"
     assert session.command("clutch") == "clutch: usage: clutch on|off"
     assert session.command("dance").startswith("unknown command 'dance'")
     assert session.command("help") == HELP

@@ -4,9 +4,12 @@ States: ``idle`` (at the start configuration) → ``running`` ⇄ ``paused`` →
 ``pause`` (hold the last commanded configuration; the source clock stops), ``stop`` (back to the start
 configuration; tracker, tasks and source clock reset), ``set_default [Q1 … Qn]`` (the current or given
 configuration becomes the start one, for the tracker, the sink and the source alike), ``calibration``
-(capture the IMU↔end-effector alignment), ``clutch on|off`` (engage/disengage translation), ``exit``,
-``help``. ``Session.command(line)`` is what the interactive prompt calls; ``Session.tick(t)`` is what the
-fixed-rate loop calls. Both are thread-safe.
+(capture the IMU↔end-effector alignment), ``clutch on|off`` (engage/disengage translation: an IMU source's
+own clutch, else a :class:`~taskctl.teleop.gate.PoseGate`), ``orientation on|off`` (the same for the
+orientation), ``exit``, ``help``. Each engage/release ramps in over ``transition`` seconds
+(:class:`~taskctl.transition.ReferenceBlend`), so the command has no velocity step.
+``Session.command(line)`` is what the interactive prompt calls; ``Session.tick(t)`` is what the fixed-rate
+loop calls. Both are thread-safe.
 """
 
 from __future__ import annotations
@@ -23,7 +26,9 @@ import pinocchio as pin
 
 from taskctl.model import RobotModel
 from taskctl.reference import Reference, ReferenceSource
+from taskctl.teleop.gate import PoseGate
 from taskctl.teleop.joint_log import JointLogWriter, LogRow
+from taskctl.transition import DEFAULT_DURATION, ReferenceBlend
 
 HELP = """commands:
   start              start (or resume) tracking the source
@@ -31,7 +36,8 @@ HELP = """commands:
   stop               go back to the start configuration and reset controller, tasks and source clock
   set_default [Q..]  make the current (or the given) configuration the start one
   calibration        capture the IMU <-> end-effector alignment (IMU sources)
-  clutch on|off      engage / disengage translation (IMU sources)
+  clutch on|off      engage / disengage translation (released: the position holds)
+  orientation on|off engage / disengage orientation tracking (released: the orientation holds)
   exit               shut down (the log is flushed)
   help               this text"""
 
@@ -105,6 +111,7 @@ class Session:
         log: joint log writer; every tick and every command is logged.
         notify: where messages go (e.g. ``print``).
         exit_when_done: exit on its own once a finite source has been played to its end.
+        transition: ramp time of a clutch or orientation engage/release [s] (0: a hard switch).
     """
 
     def __init__(
@@ -117,6 +124,7 @@ class Session:
         log: JointLogWriter | None = None,
         notify: Callable[[str], None] = lambda _: None,
         exit_when_done: bool = False,
+        transition: float = DEFAULT_DURATION,
     ) -> None:
         self.model = model
         self.tracker = tracker
@@ -125,6 +133,9 @@ class Session:
         self.log = log
         self.notify = notify
         self.exit_when_done = exit_when_done
+        self.transition = float(transition)
+        self._gate = PoseGate()
+        self._blend = ReferenceBlend()
         self.state = SessionState.IDLE
         self.failures = 0
         self.stalled_ticks = 0
@@ -139,6 +150,7 @@ class Session:
             "set_default": self._set_default,
             "calibration": self._calibration,
             "clutch": self._clutch,
+            "orientation": self._orientation,
             "exit": self._exit,
             "help": lambda _: HELP,
         }
@@ -211,9 +223,23 @@ class Session:
     def _clutch(self, args: list[str]) -> str:
         if args not in (["on"], ["off"]):
             raise ValueError("usage: clutch on|off")
-        if not isinstance(self._source, Clutchable):
-            return "this source has no clutch"
-        return self._source.clutch(args[0] == "on")
+        engaged = args[0] == "on"
+        if isinstance(self._source, Clutchable):
+            message = self._source.clutch(engaged)
+        elif self._gate.set("translation", engaged):
+            message = "clutch engaged: translation follows the source" if engaged else "clutch released"
+        else:
+            return f"clutch already {args[0]}"
+        self._blend.begin(self._last_ref, self.transition)
+        return message
+
+    def _orientation(self, args: list[str]) -> str:
+        if args not in (["on"], ["off"]):
+            raise ValueError("usage: orientation on|off")
+        if not self._gate.set("orientation", args[0] == "on"):
+            return f"orientation already {args[0]}"
+        self._blend.begin(self._last_ref, self.transition)
+        return "orientation follows the source" if args[0] == "on" else "orientation holds"
 
     def _exit(self, _: list[str]) -> str:
         self.state = SessionState.EXITED
@@ -276,6 +302,7 @@ class Session:
         if self._stalled:
             self._stalled = False
             self._say(f"source resumed at source time {self._source_t:.2f} s")
+        ref = self._blend.apply(self._gate.apply(ref))
         self._last_ref = ref
         command = self.tracker.track(self._q_hold, self._t, ref)
         if not (np.all(np.isfinite(command.q)) and np.all(np.isfinite(command.qdot))):
@@ -293,6 +320,8 @@ class Session:
         self.sink.reset(q)
         self.tracker.reset(q)
         self._source = self.make_source(q)
+        self._gate.reset()
+        self._blend.cancel()
         self._source_t = 0.0
         self._fresh = True
         self._last_ref: Reference | None = None
