@@ -2,14 +2,15 @@
 ``CallbackSink`` (a user's function, e.g. a ROS publisher).
 
 A sink implements ``apply(q_cmd, qdot_cmd, t)``, ``read() -> (q, ee_pose)`` and ``reset(q)`` (see
-``taskctl.teleop.session.Sink``). Joints are matched by name; positions in rad, velocities in rad/s, poses
+``taskctl.teleop.session.Sink``); a sink of several end effectors (both arms) reads a tuple of poses, in
+the order they were named. Joints are matched by name; positions in rad, velocities in rad/s, poses
 in the base (= MuJoCo world) frame.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import mujoco
@@ -18,6 +19,8 @@ import pinocchio as pin
 
 from robots.baxter.mujoco_map import JointMap
 from taskctl.model import RobotModel
+
+Poses = pin.SE3 | tuple[pin.SE3, ...]
 
 
 class CallbackSink:
@@ -28,14 +31,14 @@ class CallbackSink:
     Args:
         model: the robot model (joint order of the vectors given to ``publish``: ``model.joint_names``).
         publish: called once per tick with copies of the command.
-        ee_frame: the frame whose pose ``read`` reports.
+        ee_frame: the frame whose pose ``read`` reports, or several (a tuple of poses).
     """
 
     def __init__(
         self,
         model: RobotModel,
         publish: Callable[[np.ndarray, np.ndarray, float], None],
-        ee_frame: str = "left_gripper",
+        ee_frame: str | Sequence[str] = "left_gripper",
     ) -> None:
         self.model = model
         self.publish = publish
@@ -48,9 +51,11 @@ class CallbackSink:
         self._t = t
         self.publish(self._q.copy(), np.array(qdot_cmd, dtype=float), t)
 
-    def read(self) -> tuple[np.ndarray, pin.SE3]:
+    def read(self) -> tuple[np.ndarray, Poses]:
         self.model.update(self._q)
-        return self._q.copy(), self.model.frame_pose(self.ee_frame)
+        if isinstance(self.ee_frame, str):
+            return self._q.copy(), self.model.frame_pose(self.ee_frame)
+        return self._q.copy(), tuple(self.model.frame_pose(f) for f in self.ee_frame)
 
     def reset(self, q: np.ndarray) -> None:
         self.apply(q, np.zeros(self.model.nq), self._t)
@@ -75,7 +80,7 @@ class MujocoSim:
         mj_model: the MuJoCo model; joints and position actuators named like ``model.joint_names``.
         period: the control period [s].
         kinematic: kinematic instead of physics mode.
-        ee_site: the MuJoCo site whose pose ``read`` reports.
+        ee_site: the MuJoCo site whose pose ``read`` reports, or several (a tuple of poses).
         viewer: open MuJoCo's passive viewer (needs a display).
         video: write an MP4 of the run there (offscreen rendering, ``MUJOCO_GL=egl``).
     """
@@ -86,7 +91,7 @@ class MujocoSim:
         mj_model: mujoco.MjModel,
         period: float = 0.01,
         kinematic: bool = False,
-        ee_site: str = "left_gripper",
+        ee_site: str | Sequence[str] = "left_gripper",
         viewer: bool = False,
         video: str | Path | None = None,
     ) -> None:
@@ -97,9 +102,11 @@ class MujocoSim:
         self.data = mujoco.MjData(mj_model)
         self.period = float(period)
         self.kinematic = kinematic
-        self.site_id = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_SITE, ee_site)
-        if self.site_id < 0:
-            raise KeyError(f"the MuJoCo model has no site named {ee_site!r}")
+        self._single = isinstance(ee_site, str)
+        self.site_ids = [mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_SITE, s) for s in _names(ee_site)]
+        for name, site in zip(_names(ee_site), self.site_ids, strict=True):
+            if site < 0:
+                raise KeyError(f"the MuJoCo model has no site named {name!r}")
         self.joints = JointMap(mj_model, model.joint_names)
         self.data.ctrl[:] = _all_position_targets(mj_model, self.data)
         self._q_target = self.joints.qpos(self.data)
@@ -130,10 +137,13 @@ class MujocoSim:
         self._q_target = q_cmd.copy()
         self._show()
 
-    def read(self) -> tuple[np.ndarray, pin.SE3]:
+    def read(self) -> tuple[np.ndarray, Poses]:
         q = self.joints.qpos(self.data)
-        rotation = self.data.site_xmat[self.site_id].reshape(3, 3).copy()
-        return q, pin.SE3(rotation, self.data.site_xpos[self.site_id].copy())
+        data = self.data
+        poses = [
+            pin.SE3(data.site_xmat[i].reshape(3, 3).copy(), data.site_xpos[i].copy()) for i in self.site_ids
+        ]
+        return q, poses[0] if self._single else tuple(poses)
 
     def reset(self, q: np.ndarray) -> None:
         q = self.model.check_q(q)
@@ -158,6 +168,10 @@ class MujocoSim:
             self._viewer.sync()
         if self._video is not None:
             self._video.add(self.data)
+
+
+def _names(names: str | Sequence[str]) -> tuple[str, ...]:
+    return (names,) if isinstance(names, str) else tuple(names)
 
 
 def _all_position_targets(mj_model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:

@@ -1,5 +1,6 @@
 """Task objects: safety, tracking and optimization tasks for taskctl stacks."""
 
+from tasks.bimanual import bimanual_stack
 from tasks.optimization import MinJointVelocity, Posture
 from tasks.safety import JointLimitTask, JointPositionLimits, JointVelocityLimits, approach_bounds
 from tasks.standard import standard_stack
@@ -15,5 +16,6 @@ __all__ = [
     "MinJointVelocity",
     "Posture",
     "approach_bounds",
+    "bimanual_stack",
     "standard_stack",
 ]

@@ -26,6 +26,7 @@ def standard_stack(
     damping: float | Sequence[float] = 2e-5,
     singular_damping: float | Sequence[float] = 2e-4,
     singular_threshold: float = 0.02,
+    ordered: bool = False,
 ) -> Stack:
     """Hard position and velocity limits; level 0 ``JointLimitTask``; level 1 ``FramePose`` of each frame;
     level 2 ``Posture`` (toward ``q_posture``, default ``model.neutral()``) + ``MinJointVelocity``.
@@ -35,7 +36,8 @@ def standard_stack(
 
     Args:
         model: the robot; frames must exist in it.
-        frame: the tracked frame, or several (e.g. both grippers) tracked at the same level.
+        frame: the tracked frame, or several (e.g. both grippers) tracked at the same level (or, with
+            ``ordered``, one level each, the first frame's highest).
         q_posture: preferred configuration [rad].
         tracking_gain: CLIK gain [1/s]; posture_gain: posture rate [1/s].
         min_velocity_weight: weight of ``MinJointVelocity`` relative to ``Posture`` (weight 1).
@@ -46,19 +48,29 @@ def standard_stack(
             the HQP robust through the stretched-elbow singularity (with a uniform 1e-6 the ``singularity``
             benchmark ended 84 mm off; with these, 3.9 mm) without biasing the tracking where the arm is
             far from it (a uniform 2e-4, as robust, gave 0.39 mm RMS on ``retract``; these 0.31 mm).
+            With ``ordered`` frames, the tracking level's values apply to each tracking level.
+        ordered: one tracking level per frame, in the order given, instead of one shared level.
     """
     frames = (frame,) if isinstance(frame, str) else tuple(frame)
     for name in frames:
         model.frame_id(name)
     q_pref = model.neutral() if q_posture is None else np.asarray(q_posture, dtype=float)
+    tracking = [FramePose(name, gain=tracking_gain) for name in frames]
+    tracking_levels = [[task] for task in tracking] if ordered else [tracking]
+
+    def per_level(value: float | Sequence[float]) -> float | list[float]:
+        if np.isscalar(value) or len(value) != 3:
+            return value  # (one value for all levels; or a wrong count, which Stack reports)
+        return [value[0], *[value[1]] * len(tracking_levels), value[2]]
+
     return Stack(
         limits=[JointPositionLimits(gain=limit_gain), JointVelocityLimits()],
         levels=[
             [JointLimitTask(margin=margin, gain=limit_gain)],
-            [FramePose(name, gain=tracking_gain) for name in frames],
+            *tracking_levels,
             [Posture(q_pref, gain=posture_gain), (MinJointVelocity(), min_velocity_weight)],
         ],
-        damping=damping,
-        singular_damping=singular_damping,
+        damping=per_level(damping),
+        singular_damping=per_level(singular_damping),
         singular_threshold=singular_threshold,
     )

@@ -21,10 +21,12 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from robots import baxter  # noqa: E402
+from taskctl.teleop.bimanual import mirrored_halfcircles  # noqa: E402
 from taskctl.teleop.joint_log import read_joint_log  # noqa: E402
 from taskctl.teleop.logplot import plot_log  # noqa: E402
 from taskctl.teleop.sources import HalfCircle  # noqa: E402
 from taskctl.teleop.track import add_common_arguments, format_summary, run_headless, write_summary  # noqa: E402
+from tasks.bimanual import GRIPPERS, bimanual_stack  # noqa: E402
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,23 +34,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--video", action="store_true", help="also render demo.mp4 (offscreen)")
     add_common_arguments(parser)
     parser.add_argument("--limits", default="urdf", choices=sorted(baxter.LIMIT_SETS), help="joint limit set")
+    parser.add_argument(
+        "--arms",
+        default="left",
+        choices=["left", "both"],
+        help="both: the half-circle on the left gripper and its mirror image on the right one",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
-    model = baxter.load(limits=args.limits)
+    both = args.arms == "both"
+    model = baxter.load("both" if both else "left", limits=args.limits)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     mode = "kinematic" if args.kinematic else "physics"
-    print(f"half-circle on the MuJoCo Baxter ({mode}, solver {args.solver}, limits {args.limits})")
+    what = "mirrored half-circles on both arms" if both else "half-circle"
+    print(f"{what} on the MuJoCo Baxter ({mode}, solver {args.solver}, limits {args.limits})")
     try:
+        if both:
+            make_source = lambda q0: mirrored_halfcircles(model, q0)  # noqa: E731
+            bimanual = {"frames": GRIPPERS, "stack": bimanual_stack(model)}
+        else:
+            make_source, bimanual = (lambda q0: HalfCircle.from_model(model, q0)), {}
         result = run_headless(
             model,
-            lambda q0: HalfCircle.from_model(model, q0),
+            make_source,
             solver=args.solver,
             q0=np.zeros(model.nq),
             log_path=out / "log.csv",
             kinematic=args.kinematic,
             video=out / "demo.mp4" if args.video else None,
+            **bimanual,
         )
     except (ValueError, KeyError) as exc:
         print(f"taskctl demo: error: {exc}", file=sys.stderr)

@@ -3,6 +3,7 @@
 Figures: ``position_error.png`` (components and norm [mm]), ``orientation_error.png`` (rotation-vector
 components and norm [mrad]), ``path.png`` (reference vs robot end-effector path: top view and coordinates
 against time) and ``joint_velocities.png`` (commanded and measured joint velocities against their limits).
+A log of both arms adds the first three for each other end effector, named ``<frame>_position_error.png`` …
 """
 
 from __future__ import annotations
@@ -30,30 +31,48 @@ def plot_log(log: JointLog, out: Path, limits: str = "urdf") -> list[Path]:
     if len(log) == 0:
         raise ValueError("the joint log has no rows to plot")
     paths = [out / name for name in FIGURES]
-    _errors(log.t, log.pos_err * 1e3, "position error [mm]", ("x", "y", "z"), paths[0])
-    _errors(log.t, log.ori_err * 1e3, "orientation error [mrad]", ("rx", "ry", "rz"), paths[1])
-    _path(log, paths[2])
+    _tracking(log, paths[:3])
     _velocities(log, limits, paths[3])
+    for frame, other in log.others.items():
+        named = [out / f"{frame}_{name}" for name in FIGURES[:3]]
+        _tracking(other, named, f"{frame}: ")
+        paths += named
     return paths
 
 
-def _errors(t: np.ndarray, err: np.ndarray, label: str, names: tuple[str, ...], path: Path) -> None:
+def _tracking(log: JointLog, paths: list[Path], title: str = "") -> None:
+    """The error and path figures of one end effector."""
+    _errors(log.t, log.pos_err * 1e3, "position error [mm]", ("x", "y", "z"), paths[0], title)
+    _errors(log.t, log.ori_err * 1e3, "orientation error [mrad]", ("rx", "ry", "rz"), paths[1], title)
+    _path(log, paths[2], title)
+
+
+def _errors(
+    t: np.ndarray, err: np.ndarray, label: str, names: tuple[str, ...], path: Path, title: str = ""
+) -> None:
     fig, ax = plt.subplots(figsize=(8, 4))
     for k, name in enumerate(names):
         ax.plot(t, err[:, k], lw=1, label=name)
     ax.plot(t, np.linalg.norm(err, axis=1), "k", lw=1.5, label="norm")
-    ax.set(xlabel="t [s]", ylabel=label, title=label.split(" [")[0] + " (reference − robot, base frame)")
+    ax.set(
+        xlabel="t [s]", ylabel=label, title=title + label.split(" [")[0] + " (reference − robot, base frame)"
+    )
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right")
     _save(fig, path)
 
 
-def _path(log: JointLog, path: Path) -> None:
+def _path(log: JointLog, path: Path, title: str = "") -> None:
     fig = plt.figure(figsize=(11, 4.5))
     top = fig.add_subplot(1, 2, 1)
     top.plot(log.ref_pos[:, 0], log.ref_pos[:, 1], "C0", lw=3, alpha=0.5, label="reference")
     top.plot(log.ee_pos[:, 0], log.ee_pos[:, 1], "C3--", lw=1.2, label="robot")
-    top.set(xlabel="x [m]", ylabel="y [m]", title="end-effector path, top view (base frame)", aspect="equal")
+    top.set(
+        xlabel="x [m]",
+        ylabel="y [m]",
+        title=title + "end-effector path, top view (base frame)",
+        aspect="equal",
+    )
     top.grid(alpha=0.3)
     top.legend()
     coords = fig.add_subplot(1, 2, 2)

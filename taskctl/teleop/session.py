@@ -30,6 +30,9 @@ from taskctl.teleop.gate import PoseGate
 from taskctl.teleop.joint_log import JointLogWriter, LogRow
 from taskctl.transition import DEFAULT_DURATION, ReferenceBlend
 
+References = Reference | tuple[Reference, ...]
+"""One reference per end effector: a tuple for several (both arms), in the order of the tracker's frames."""
+
 HELP = """commands:
   start              start (or resume) tracking the source
   pause              hold the last configuration; the source clock stops
@@ -66,9 +69,10 @@ class Tracker(Protocol):
     def reset(self, q: np.ndarray) -> None:
         """Forget all history; the robot is at ``q`` [rad], at rest."""
 
-    def track(self, q: np.ndarray, t: float, ref: Reference) -> Command:
+    def track(self, q: np.ndarray, t: float, ref: References) -> Command:
         """The command for this tick at time ``t`` [s]; ``q`` [rad] is the last commanded configuration (the
-        integration state of a position-controlled robot)."""
+        integration state of a position-controlled robot). ``ref``: one reference per end effector (a tuple
+        for several)."""
 
 
 class Sink(Protocol):
@@ -77,8 +81,8 @@ class Sink(Protocol):
     def apply(self, q_cmd: np.ndarray, qdot_cmd: np.ndarray, t: float) -> None:
         """Send a command for time ``t`` [s]: joint positions [rad] and velocities [rad/s]."""
 
-    def read(self) -> tuple[np.ndarray, pin.SE3]:
-        """The measured joint positions [rad] and end-effector pose (base frame)."""
+    def read(self) -> tuple[np.ndarray, pin.SE3 | tuple[pin.SE3, ...]]:
+        """The measured joint positions [rad] and end-effector pose (base frame; a tuple for several)."""
 
     def reset(self, q: np.ndarray) -> None:
         """Bring the robot to rest at ``q`` [rad] (a simulator puts it there, a real robot moves there)."""
@@ -134,8 +138,8 @@ class Session:
         self.notify = notify
         self.exit_when_done = exit_when_done
         self.transition = float(transition)
-        self._gate = PoseGate()
-        self._blend = ReferenceBlend()
+        self._gates: list[PoseGate] = []
+        self._blends: list[ReferenceBlend] = []
         self.state = SessionState.IDLE
         self.failures = 0
         self.stalled_ticks = 0
@@ -226,24 +230,33 @@ class Session:
         engaged = args[0] == "on"
         if isinstance(self._source, Clutchable):
             message = self._source.clutch(engaged)
-        elif self._gate.set("translation", engaged):
+        elif self._set_gates("translation", engaged):
             message = "clutch engaged: translation follows the source" if engaged else "clutch released"
         else:
             return f"clutch already {args[0]}"
-        self._blend.begin(self._last_ref, self.transition)
+        self._begin_blends()
         return message
 
     def _orientation(self, args: list[str]) -> str:
         if args not in (["on"], ["off"]):
             raise ValueError("usage: orientation on|off")
-        if not self._gate.set("orientation", args[0] == "on"):
+        if not self._set_gates("orientation", args[0] == "on"):
             return f"orientation already {args[0]}"
-        self._blend.begin(self._last_ref, self.transition)
+        self._begin_blends()
         return "orientation follows the source" if args[0] == "on" else "orientation holds"
 
     def _exit(self, _: list[str]) -> str:
         self.state = SessionState.EXITED
         return "exiting"
+
+    def _set_gates(self, part: str, engaged: bool) -> bool:
+        if not self._gates:
+            self._gates.append(PoseGate())  # (before the first reference: one end effector, so far)
+        return any([gate.set(part, engaged) for gate in self._gates])
+
+    def _begin_blends(self) -> None:
+        for blend, ref in zip(self._blends, self._last_ref or (), strict=False):
+            blend.begin(ref, self.transition)
 
     # -- the loop -------------------------------------------------------------------------------------------
 
@@ -268,8 +281,9 @@ class Session:
             self.sink.apply(command.q, command.qdot, t)
             self._q_hold = command.q
             if self.log is not None:
-                ref = self._last_ref
-                ref_pose, twist = (ee, np.zeros(6)) if ref is None else (ref.pose, ref.twist)
+                ees = (ee,) if isinstance(ee, pin.SE3) else ee
+                refs = self._last_ref or tuple(Reference(t, pose) for pose in ees)
+                others = tuple((r.pose, r.twist, pose) for r, pose in zip(refs[1:], ees[1:], strict=True))
                 row = LogRow(
                     t,
                     self.state.value,
@@ -278,9 +292,10 @@ class Session:
                     command.q,
                     command.qdot,
                     q,
-                    ref_pose,
-                    twist,
-                    ee,
+                    refs[0].pose,
+                    refs[0].twist,
+                    ees[0],
+                    others,
                 )
                 self.log.write(row)
             if self.exit_when_done and self._source_t >= self._source.duration:
@@ -302,14 +317,22 @@ class Session:
         if self._stalled:
             self._stalled = False
             self._say(f"source resumed at source time {self._source_t:.2f} s")
-        ref = self._blend.apply(self._gate.apply(ref))
-        self._last_ref = ref
-        command = self.tracker.track(self._q_hold, self._t, ref)
+        refs = self._filtered((ref,) if isinstance(ref, Reference) else tuple(ref))
+        self._last_ref = refs
+        command = self.tracker.track(self._q_hold, self._t, refs[0] if len(refs) == 1 else refs)
         if not (np.all(np.isfinite(command.q)) and np.all(np.isfinite(command.qdot))):
             command = self._hold("rejected: non-finite command")
         if command.status != "ok":
             self.failures += 1
         return command
+
+    def _filtered(self, refs: tuple[Reference, ...]) -> tuple[Reference, ...]:
+        """Each end effector's reference through its gate and its blend."""
+        while len(self._gates) < len(refs):
+            self._gates.append(PoseGate())
+        while len(self._blends) < len(refs):
+            self._blends.append(ReferenceBlend())
+        return tuple(b.apply(g.apply(r)) for r, g, b in zip(refs, self._gates, self._blends, strict=False))
 
     def _hold(self, status: str) -> Command:
         return Command(self._q_hold, np.zeros_like(self._q_hold), status)
@@ -320,11 +343,10 @@ class Session:
         self.sink.reset(q)
         self.tracker.reset(q)
         self._source = self.make_source(q)
-        self._gate.reset()
-        self._blend.cancel()
+        self._gates, self._blends = [], []
         self._source_t = 0.0
         self._fresh = True
-        self._last_ref: Reference | None = None
+        self._last_ref: tuple[Reference, ...] | None = None
         self._stalled = False
         if self.state is not SessionState.EXITED:
             self.state = SessionState.IDLE

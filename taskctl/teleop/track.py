@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,11 +17,12 @@ from robots import baxter
 from taskctl.model import RobotModel
 from taskctl.reference import ReferenceSource
 from taskctl.sim import MujocoSim
+from taskctl.stack import Stack
 from taskctl.teleop.joint_log import JointLogWriter, read_joint_log
 from taskctl.teleop.loop import LoopStats, RateLoop
 from taskctl.teleop.session import Session
 from taskctl.teleop.sources import SourceError, Trajectory
-from taskctl.teleop.tracker import ControllerTracker
+from taskctl.teleop.tracker import EE_FRAME, ControllerTracker
 
 RATE_HZ = 100.0
 
@@ -45,17 +46,31 @@ def run_headless(
     kinematic: bool = False,
     video: Path | None = None,
     rate: float = RATE_HZ,
+    frames: Sequence[str] = (EE_FRAME,),
+    stack: Stack | None = None,
 ) -> RunResult:
     """Play a finite source to its end on the MuJoCo Baxter (virtual clock at ``rate`` Hz), from ``q0`` [rad].
-    Every error in the summary is measured on the simulated robot."""
-    sim = MujocoSim(model, baxter.mujoco_model(), period=1.0 / rate, kinematic=kinematic, video=video)
-    tracker = ControllerTracker(model, solver, period=1.0 / rate)
-    with JointLogWriter(log_path, model.joint_names) as log:
+    Every error in the summary is measured on the simulated robot.
+
+    With several ``frames`` (both grippers; the source gives a tuple of references in that order, and
+    ``stack`` is e.g. ``tasks.bimanual_stack``), the summary is the first frame's, and ``arms`` holds each
+    frame's summary.
+    """
+    frames = tuple(frames)
+    sites = frames[0] if len(frames) == 1 else frames
+    sim = MujocoSim(model, baxter.mujoco_model(), 1.0 / rate, kinematic, sites, video=video)
+    tracker = ControllerTracker(model, solver, 1.0 / rate, sites, stack)
+    with JointLogWriter(log_path, model.joint_names, frames[1:]) as log:
         session = Session(model, tracker, sim, make_source, q0, log=log, exit_when_done=True)
         session.command("start")
         stats = RateLoop(rate, realtime=False).run(session.tick)
     sim.close()
-    summary = read_joint_log(log_path).summary(model.q_min, model.q_max, model.v_max)
+    joint_log = read_joint_log(log_path)
+    limits = model.q_min, model.q_max, model.v_max
+    summary: dict = joint_log.summary(*limits)
+    if len(frames) > 1:
+        logs = [joint_log, *(joint_log.others[f] for f in frames[1:])]
+        summary["arms"] = {f: log.summary(*limits) for f, log in zip(frames, logs, strict=True)}
     return RunResult(summary, stats, log_path)
 
 
@@ -107,21 +122,13 @@ def write_summary(summary: dict[str, float | int | None], path: Path) -> None:
 
 
 def format_summary(result: RunResult) -> str:
-    """A short human-readable table of a run."""
+    """A short human-readable table of a run (the errors of each arm for several)."""
     s = result.summary
-
-    def mm(key: str) -> str:
-        return "n/a" if s[key] is None else f"{s[key] * 1e3:8.4f} mm"
-
-    def mrad(key: str) -> str:
-        return "n/a" if s[key] is None else f"{s[key] * 1e3:8.4f} mrad"
-
+    arms = s.get("arms") or {"": s}
+    errors = [line for arm, values in arms.items() for line in _error_lines(values, arm)]
     return "\n".join(
         [
-            f"position error     max {mm('pos_err_max_m')}   rms {mm('pos_err_rms_m')}   steady max "
-            f"{mm('pos_err_steady_max_m')}",
-            f"orientation error  max {mrad('ori_err_max_rad')} rms {mrad('ori_err_rms_rad')} steady max "
-            f"{mrad('ori_err_steady_max_rad')}",
+            *errors,
             f"limit violations   position {s['pos_limit_violations']}   velocity "
             f"{s['vel_limit_violations']}   failed solves {s['failures']}",
             f"tick time          median {s['tick_median_us']:.0f} µs   p99 {s['tick_p99_us']:.0f} µs   "
@@ -129,3 +136,21 @@ def format_summary(result: RunResult) -> str:
             f"log                {result.log_path}",
         ]
     )
+
+
+def _error_lines(s: dict, arm: str) -> list[str]:
+    """The position and orientation error lines of one end effector's summary."""
+
+    def mm(key: str) -> str:
+        return "n/a" if s[key] is None else f"{s[key] * 1e3:8.4f} mm"
+
+    def mrad(key: str) -> str:
+        return "n/a" if s[key] is None else f"{s[key] * 1e3:8.4f} mrad"
+
+    prefix = f"{arm} " if arm else ""
+    return [
+        f"{prefix + 'position error':<18} max {mm('pos_err_max_m')}   rms {mm('pos_err_rms_m')}   steady max "
+        f"{mm('pos_err_steady_max_m')}",
+        f"{prefix + 'orientation error':<18} max {mrad('ori_err_max_rad')} rms {mrad('ori_err_rms_rad')} "
+        f"steady max {mrad('ori_err_steady_max_rad')}",
+    ]

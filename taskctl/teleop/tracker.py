@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from taskctl.controller import Controller
 from taskctl.model import RobotModel
 from taskctl.reference import Reference
 from taskctl.solvers import make
+from taskctl.stack import Stack
 from taskctl.teleop.session import Command
 from tasks.standard import standard_stack
 
@@ -20,25 +23,40 @@ class ControllerTracker:
     integration, position clamping). A failed solve holds position, as does a solver that raises; the
     command's status is then ``failed: <reason>``.
 
+    Several frames (both grippers) are tracked together, each from its own reference.
+
     Args:
         model: the robot model.
         solver: a name of ``taskctl.solvers.names()``.
         period: the nominal control period [s] (the first step after a reset).
-        frame: the tracked frame.
+        frame: the tracked frame, or several (references then come as a tuple, in that order).
+        stack: the stack to use instead of ``standard_stack(model, frame)`` (it must have a
+            ``FramePose[<frame>]`` task for each frame, e.g. ``tasks.bimanual_stack``).
     """
 
     def __init__(
-        self, model: RobotModel, solver: str = "hqp", period: float = 0.01, frame: str = EE_FRAME
+        self,
+        model: RobotModel,
+        solver: str = "hqp",
+        period: float = 0.01,
+        frame: str | Sequence[str] = EE_FRAME,
+        stack: Stack | None = None,
     ) -> None:
-        self.stack = standard_stack(model, frame)
-        self.task = self.stack.task(f"FramePose[{frame}]")
+        self.frames = (frame,) if isinstance(frame, str) else tuple(frame)
+        self.stack = standard_stack(model, self.frames) if stack is None else stack
+        self.tasks = [self.stack.task(f"FramePose[{name}]") for name in self.frames]
+        self.task = self.tasks[0]
         self.controller = Controller(self.stack, make(solver, self.stack), model, dt_nominal=period)
 
     def reset(self, q: np.ndarray) -> None:
         self.controller.reset()
 
-    def track(self, q: np.ndarray, t: float, ref: Reference) -> Command:
-        self.task.set_target(ref)
+    def track(self, q: np.ndarray, t: float, ref: Reference | tuple[Reference, ...]) -> Command:
+        refs = (ref,) if isinstance(ref, Reference) else ref
+        if len(refs) != len(self.tasks):
+            raise ValueError(f"{len(refs)} references for the {len(self.tasks)} frames {self.frames}")
+        for task, reference in zip(self.tasks, refs, strict=True):
+            task.set_target(reference)
         try:
             step = self.controller.step(q, t)
         except Exception as exc:  # noqa: BLE001 - a broken solver must hold the robot, not crash the loop
