@@ -8,17 +8,19 @@ scenario (``--out DIR``, default ``out/bench``), plus ``--json PATH`` if given.
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from benchmarks import scenarios
+from benchmarks import scenarios, transitions
 from benchmarks.plots import plot_all
 from benchmarks.report import CaseResult, write
 from benchmarks.runner import Job, run_all, solver_names
 from benchmarks.scenarios import ScenarioOptions
+from taskctl.solvers import names as registry_names
 
 DEFAULT_OUT = Path("out/bench")
 
@@ -40,6 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--kinematic", action="store_true", help="kinematic simulation instead of physics")
     parser.add_argument("--reach-count", type=int, metavar="N", help="random-reach goals (default 1000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random-reach draws (default 0)")
+    parser.add_argument(
+        "--transitions", action="store_true",
+        help="also measure the transitions section (always on when no --scenario is given)",
+    )  # fmt: skip
     parser.add_argument(
         "--data", type=Path, default=scenarios.DEFAULT_DATA_DIR, metavar="DIR",
         help="shared data folder (for the phone scenario)",
@@ -80,13 +86,30 @@ def run(args: argparse.Namespace) -> int:
     }
     order = {name: index for index, name in enumerate(scenarios.names())}
     results.sort(key=lambda r: order[r.scenario])
-    print(write(results, meta, args.out, args.json), end="")
+    text = write(results, meta, args.out, args.json)
+    if args.transitions or not args.scenario:
+        text += _transitions(args, console)
+    print(text, end="")
     for path in plot_all(results, args.out):
         console.print(f"wrote {path}")
     console.print(
         f"wrote {args.out / 'report.md'} and {args.out / 'results.json'} in {meta['wall_time_s']} s"
     )
     return 0
+
+
+def _transitions(args: argparse.Namespace, console: Console) -> str:
+    """Measure the transitions section for the selected registry solvers; append it to the report files."""
+    chosen = [name for name in args.solver or solver_names() if name in registry_names()]
+    console.print(f"transitions: {len(chosen)} solvers")
+    text, records = transitions.section(chosen)
+    with (args.out / "report.md").open("a") as report:
+        report.write(text)
+    for path in [args.out / "results.json", *([args.json] if args.json else [])]:
+        data = json.loads(path.read_text())
+        data["transitions"] = records
+        path.write_text(json.dumps(data, indent=2))
+    return text
 
 
 def _run_with_progress(jobs: list[Job], workers: int, console: Console) -> list[CaseResult]:

@@ -13,7 +13,7 @@ ticks of the jerk norm ``‖(q̇_{k+1} − 2q̇_k + q̇_{k−1})/dt²‖₂`` [r
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -114,6 +114,18 @@ def measure(solver: str = "hqp", duration: float = DEFAULT_DURATION) -> list[Swi
     for part, t_off in SWITCHES:
         out += run_switches(solver, part, duration, t_off) + run_switches(solver, part, 0.0, t_off)
     return out
+
+
+def section(solvers: list[str], duration: float = DEFAULT_DURATION) -> tuple[str, list[dict]]:
+    """The report's ``transitions`` section for these registry solvers: its Markdown and its records."""
+    rows = {solver: measure(solver, duration) for solver in solvers}
+    records = [{"solver": solver, **asdict(m)} for solver, measures in rows.items() for m in measures]
+    intro = (
+        "\n## transitions\n\nA clutch and an orientation switch mid-sweep (`benchmarks/transitions.py`): "
+        f"the largest joint-velocity step and the jerk RMS in the 0.5 s around each switch, ramped over "
+        f"{duration:g} s vs a hard switch.\n\n"
+    )
+    return intro + format_table(rows) + "\n", records
 
 
 def format_table(rows: dict[str, list[SwitchMeasure]]) -> str:

@@ -137,3 +137,67 @@ def test_demo_both_arms_tracks_both(tmp_path: Path, capsys: pytest.CaptureFixtur
     )
     assert (tmp_path / "right_gripper_path.png").is_file()
     assert "right_gripper position error" in capsys.readouterr().out
+
+
+def test_mirrored_and_reanchored_sources(both) -> None:  # noqa: ANN001
+    from taskctl.teleop.bimanual import Mirrored, Reanchored, right_arm_source
+
+    left = mirrored_halfcircles(both, np.zeros(14)).members[0]
+    mirrored = Mirrored(left)
+    _, reference = mirrored_halfcircles(both, np.zeros(14)).members
+    for t in (0.5, 2.0, 4.5):  # (the mirror of the left half-circle is the right one built from its joint)
+        a, b = mirrored.at(t), reference.at(t)
+        assert a.pose.isApprox(b.pose, 1e-9)
+        np.testing.assert_allclose(a.twist, b.twist, atol=1e-9)
+    q0 = baxter.neutral("both")
+    right = right_arm_source("halfcircle", both, q0)
+    assert isinstance(right, Reanchored)
+    both.update(q0)
+    assert right.at(0.0).pose.isApprox(both.frame_pose("right_gripper"), 1e-9)
+    start, later = right.at(0.0), right.at(2.0)  # (a rigid motion: the displacement keeps its length)
+    src0, src2 = right.source.at(0.0), right.source.at(2.0)
+    assert np.linalg.norm(later.pose.translation - start.pose.translation) == pytest.approx(
+        np.linalg.norm(src2.pose.translation - src0.pose.translation)
+    )
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--source", "halfcircle", "--mirror"], "one arm takes one --source"),
+        (["--arms", "both", "--source", "halfcircle"], "two --source"),
+        (["--arms", "both", "--source", "halfcircle", "--source", "halfcircle", "--mirror"], "two --source"),
+    ],
+)
+def test_teleop_rejects_source_combinations(argv, message, capsys) -> None:  # noqa: ANN001
+    assert main(["teleop", *argv, "--kinematic"]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_two_arm_session_tracks_both_sources(both, tmp_path: Path) -> None:  # noqa: ANN001
+    """Two sources through the session, the bimanual stack and a sink of both grippers."""
+    from taskctl.sim import CallbackSink
+    from taskctl.teleop.bimanual import right_arm_source
+    from taskctl.teleop.session import Session
+    from taskctl.teleop.sources import make_source
+    from taskctl.teleop.tracker import ControllerTracker
+    from tasks.bimanual import GRIPPERS
+
+    sink = CallbackSink(both, lambda *_: None, GRIPPERS)
+    tracker = ControllerTracker(both, "hqp", 0.01, GRIPPERS, bimanual_stack(both))
+
+    def sources(q):  # noqa: ANN001, ANN202
+        return PairSource(make_source("halfcircle", both, q), right_arm_source("halfcircle", both, q))
+
+    with JointLogWriter(tmp_path / "log.csv", both.joint_names, GRIPPERS[1:]) as log:
+        session = Session(both, tracker, sink, sources, baxter.neutral("both"), log=log)
+        session.command("start")
+        for k in range(250):
+            if k == 150:
+                assert session.command("clutch off") == "clutch released"
+            session.tick(0.01 * k)
+    read = read_joint_log(tmp_path / "log.csv").running()
+    for arm in (read, read.others["right_gripper"]):
+        assert np.abs(arm.ref_twist[100:140, :3]).max() > 0.05  # (both move)
+        assert np.linalg.norm(arm.pos_err, axis=1)[100:].max() < 5e-3
+        assert np.abs(arm.ref_twist[-20:, :3]).max() < 1e-9  # (clutch released: both hold)

@@ -171,3 +171,18 @@ def test_session_switches_have_no_velocity_step(solver: str, part: str) -> None:
     for r, h in zip(ramped, hard, strict=True):
         assert h.max_step > 0.05  # (a hard switch steps the command)
         assert r.max_step < 0.4 * h.max_step and r.jerk_rms < 0.3 * h.jerk_rms
+
+
+@pytest.mark.slow
+def test_bench_track_writes_the_transitions_section(tmp_path) -> None:  # noqa: ANN001
+    import json
+
+    from taskctl.cli import main
+
+    argv = ["bench", "track", "--scenario", "retract", "--solver", "icat", "--kinematic", "--quick"]
+    assert main([*argv, "--transitions", "--out", str(tmp_path)]) == 0
+    report = (tmp_path / "report.md").read_text()
+    assert "## transitions" in report and "| icat | clutch off |" in report
+    records = json.loads((tmp_path / "results.json").read_text())["transitions"]
+    assert {r["switch"] for r in records} == {"clutch off", "clutch on", "orientation off", "orientation on"}
+    assert {r["duration"] for r in records} == {0.0, 0.3}

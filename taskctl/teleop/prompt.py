@@ -1,5 +1,10 @@
 """``taskctl teleop --source SOURCE [--solver NAME] [--viewer]``: the interactive teleoperation session.
 
+``--arms both`` drives both grippers (the 14-joint model, ``tasks.bimanual_stack``): ``--source`` given
+twice (left, then right; the right one re-anchored at the right gripper, see
+``taskctl.teleop.bimanual.right_arm_source``), or once with ``--mirror`` (the right arm follows the left's
+motion mirrored across the body's plane of symmetry).
+
 The control loop runs in real time (``--rate`` Hz, measured timestamps) in the main thread; a reader thread
 takes one command per line from stdin (``help`` lists them) and hands it to ``Session.command``. End of
 input or Ctrl-C exits in order: the joint log is flushed and closed, the loop statistics are printed.
@@ -10,17 +15,24 @@ from __future__ import annotations
 import argparse
 import sys
 import threading
+from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
 
+import numpy as np
+
 from robots import baxter
+from taskctl.model import RobotModel
+from taskctl.reference import ReferenceSource
 from taskctl.sim import MujocoSim
+from taskctl.teleop.bimanual import Mirrored, PairSource, right_arm_source
 from taskctl.teleop.joint_log import JointLogWriter
 from taskctl.teleop.loop import RateLoop
 from taskctl.teleop.session import HELP, Session, SessionState
-from taskctl.teleop.sources import SourceError, make_source
+from taskctl.teleop.sources import EE_FRAME, SourceError, make_source
 from taskctl.teleop.track import RATE_HZ, add_common_arguments, parse_q
 from taskctl.teleop.tracker import ControllerTracker
+from tasks.bimanual import GRIPPERS, bimanual_stack
 
 
 def read_commands(session: Session, stream: TextIO) -> None:
@@ -34,30 +46,39 @@ def read_commands(session: Session, stream: TextIO) -> None:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--source", required=True, help="halfcircle | trajectory:FILE | sofar-mat:DIR | replay:FILE"
-    )
+        "--source", required=True, action="append",
+        help="halfcircle | trajectory:FILE | sofar-mat:DIR | replay:FILE (--arms both: left, then right)",
+    )  # fmt: skip
+    parser.add_argument("--arms", default="left", choices=["left", "both"], help="arms to drive")
+    parser.add_argument("--mirror", action="store_true", help="--arms both: the right arm mirrors the left")
     add_common_arguments(parser)
     parser.add_argument("--viewer", action="store_true", help="open MuJoCo's viewer (needs a display)")
-    parser.add_argument("--q0", default=None, help="start configuration Q1,…,Q7 [rad] (default: neutral)")
+    parser.add_argument("--q0", default=None, help="start configuration Q1,…,Qn [rad] (default: neutral)")
     parser.add_argument("--limits", default="urdf", choices=sorted(baxter.LIMIT_SETS), help="joint limit set")
     parser.add_argument("--rate", type=_positive, default=RATE_HZ, help="control rate [Hz]")
     parser.add_argument("--log", type=Path, default=Path("out/teleop/log.csv"), help="joint log CSV")
 
 
 def run(args: argparse.Namespace) -> int:
-    model = baxter.load(limits=args.limits)
+    both = args.arms == "both"
+    model = baxter.load(args.arms, limits=args.limits)
+    frames = GRIPPERS if both else (EE_FRAME,)
     try:
-        q0 = baxter.neutral() if args.q0 is None else parse_q(args.q0, model)
-        make_source(args.source, model, q0)  # fail before opening anything
-        tracker = ControllerTracker(model, args.solver, period=1.0 / args.rate)
-        sim = MujocoSim(model, baxter.mujoco_model(), 1.0 / args.rate, args.kinematic, viewer=args.viewer)
+        q0 = baxter.neutral(args.arms) if args.q0 is None else parse_q(args.q0, model)
+        sources = _source_maker(args, model)
+        sources(q0)  # fail before opening anything
+        stack = bimanual_stack(model) if both else None
+        tracker = ControllerTracker(model, args.solver, 1.0 / args.rate, frames if both else EE_FRAME, stack)
+        sites = frames if both else EE_FRAME
+        sim = MujocoSim(model, baxter.mujoco_model(), 1.0 / args.rate, args.kinematic, sites, args.viewer)
     except (SourceError, ValueError, KeyError, RuntimeError) as exc:
         print(f"taskctl teleop: error: {exc}", file=sys.stderr)
         return 2
-    log = JointLogWriter(args.log, model.joint_names)
-    session = Session(model, tracker, sim, lambda q: make_source(args.source, model, q), q0, log, _say)
+    log = JointLogWriter(args.log, model.joint_names, frames[1:])
+    session = Session(model, tracker, sim, sources, q0, log, _say)
+    what = " + ".join(args.source) + (" (mirrored on the right)" if args.mirror else "")
     print(
-        f"teleop: source {args.source}, solver {args.solver}, {args.rate:g} Hz, log {args.log}\n{HELP}",
+        f"teleop: source {what}, solver {args.solver}, {args.rate:g} Hz, log {args.log}\n{HELP}",
         flush=True,
     )
     threading.Thread(target=read_commands, args=(session, sys.stdin), daemon=True).start()
@@ -77,6 +98,25 @@ def run(args: argparse.Namespace) -> int:
         flush=True,
     )
     return 0
+
+
+def _source_maker(args: argparse.Namespace, model: RobotModel) -> Callable[[np.ndarray], ReferenceSource]:
+    """What builds the session's source at a start configuration, from ``--source``/``--arms``/``--mirror``;
+    ``ValueError`` for a combination that does not fit."""
+    specs = args.source
+    if args.arms == "left":
+        if len(specs) != 1 or args.mirror:
+            raise ValueError("one arm takes one --source and no --mirror (use --arms both)")
+        return lambda q: make_source(specs[0], model, q)
+    if args.mirror == (len(specs) == 2) or len(specs) > 2:
+        raise ValueError("--arms both takes two --source (left, right), or one --source and --mirror")
+    if args.mirror:
+        return lambda q: _mirrored_pair(make_source(specs[0], model, q))
+    return lambda q: PairSource(make_source(specs[0], model, q), right_arm_source(specs[1], model, q))
+
+
+def _mirrored_pair(left: ReferenceSource) -> PairSource:
+    return PairSource(left, Mirrored(left))
 
 
 def _positive(text: str) -> float:
