@@ -1,6 +1,7 @@
 """Task objects: safety, tracking and optimization tasks for taskctl stacks."""
 
 from tasks.bimanual import bimanual_stack
+from tasks.collision import SelfCollisionAvoidance
 from tasks.optimization import MinJointVelocity, Posture
 from tasks.safety import JointLimitTask, JointPositionLimits, JointVelocityLimits, approach_bounds
 from tasks.standard import standard_stack
@@ -15,6 +16,7 @@ __all__ = [
     "JointVelocityLimits",
     "MinJointVelocity",
     "Posture",
+    "SelfCollisionAvoidance",
     "approach_bounds",
     "bimanual_stack",
     "standard_stack",

@@ -8,6 +8,8 @@ import numpy as np
 
 from taskctl.model import RobotModel
 from taskctl.stack import Stack
+from taskctl.task import Task
+from tasks.collision import SelfCollisionAvoidance
 from tasks.optimization import MinJointVelocity, Posture
 from tasks.safety import JointLimitTask, JointPositionLimits, JointVelocityLimits
 from tasks.tracking import FramePose
@@ -27,8 +29,10 @@ def standard_stack(
     singular_damping: float | Sequence[float] = 2e-4,
     singular_threshold: float = 0.02,
     ordered: bool = False,
+    collision: bool | None = None,
 ) -> Stack:
-    """Hard position and velocity limits; level 0 ``JointLimitTask``; level 1 ``FramePose`` of each frame;
+    """Hard position and velocity limits; level 0 ``JointLimitTask`` (and ``SelfCollisionAvoidance``, see
+    ``collision``); level 1 ``FramePose`` of each frame;
     level 2 ``Posture`` (toward ``q_posture``, default ``model.neutral()``) + ``MinJointVelocity``.
 
     The tracking tasks are named ``FramePose[<frame>]`` and have no target yet: set one with
@@ -50,6 +54,9 @@ def standard_stack(
             far from it (a uniform 2e-4, as robust, gave 0.39 mm RMS on ``retract``; these 0.31 mm).
             With ``ordered`` frames, the tracking level's values apply to each tracking level.
         ordered: one tracking level per frame, in the order given, instead of one shared level.
+        collision: add :class:`~tasks.SelfCollisionAvoidance` (default distances, the model's collision
+            pairs) to level 0, so that tracking gives way before the robot hits itself. None (default): when
+            the model has a ``collision_model``.
     """
     frames = (frame,) if isinstance(frame, str) else tuple(frame)
     for name in frames:
@@ -63,10 +70,13 @@ def standard_stack(
             return value  # (one value for all levels; or a wrong count, which Stack reports)
         return [value[0], *[value[1]] * len(tracking_levels), value[2]]
 
+    safety: list[Task] = [JointLimitTask(margin=margin, gain=limit_gain)]
+    if collision or (collision is None and model.collision_model is not None):
+        safety.append(SelfCollisionAvoidance(model))
     return Stack(
         limits=[JointPositionLimits(gain=limit_gain), JointVelocityLimits()],
         levels=[
-            [JointLimitTask(margin=margin, gain=limit_gain)],
+            safety,
             *tracking_levels,
             [Posture(q_pref, gain=posture_gain), (MinJointVelocity(), min_velocity_weight)],
         ],

@@ -28,9 +28,14 @@ def both():  # noqa: ANN201
 
 def test_bimanual_stack_levels_and_bad_orders(both) -> None:  # noqa: ANN001
     shared = bimanual_stack(both)
-    assert [len(level.tasks) for level in shared.levels] == [1, 2, 2]
+    assert [len(level.tasks) for level in shared.levels] == [2, 2, 2]
+    assert [t.name for t, _ in shared.levels[0].tasks] == ["JointLimitTask", "SelfCollisionAvoidance"]
+    geometry = both.collision_model
+    objects = [o.name for o in geometry.geometryObjects]
+    names = [(objects[p.first], objects[p.second]) for p in geometry.collisionPairs]
+    assert any(a.startswith("left_") and b.startswith("right_") for a, b in names)  # (the arms kept apart)
     ordered = bimanual_stack(both, order=("right_gripper", "left_gripper"), damping=(1e-5, 2e-5, 3e-5))
-    assert [t.name for t in ordered.tasks()][1:3] == ["FramePose[right_gripper]", "FramePose[left_gripper]"]
+    assert [t.name for t in ordered.tasks()][2:4] == ["FramePose[right_gripper]", "FramePose[left_gripper]"]
     assert [level.damping for level in ordered.levels] == [1e-5, 2e-5, 2e-5, 3e-5]
     with pytest.raises(ValueError, match="once each"):
         bimanual_stack(both, order=("left_gripper", "left_gripper"))

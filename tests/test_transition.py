@@ -125,7 +125,7 @@ def test_controller_switch_ramps_and_ends_on_the_new_solver(model) -> None:  # n
 
 
 def test_stack_edits_keep_limits_and_levels(model) -> None:  # noqa: ANN001
-    stack = standard_stack(model)
+    stack = standard_stack(model, collision=False)
     without = stack.without("Posture")
     names = [t.name for t in without.tasks()]
     assert names == ["JointLimitTask", "FramePose[left_gripper]", "MinJointVelocity"]

@@ -50,7 +50,8 @@ def run_headless(
     stack: Stack | None = None,
 ) -> RunResult:
     """Play a finite source to its end on the MuJoCo Baxter (virtual clock at ``rate`` Hz), from ``q0`` [rad].
-    Every error in the summary is measured on the simulated robot.
+    Every error in the summary is measured on the simulated robot, and so are ``min_distance_m`` and
+    ``penetrations`` (see :class:`taskctl.metrics.SelfDistance`).
 
     With several ``frames`` (both grippers; the source gives a tuple of references in that order, and
     ``stack`` is e.g. ``tasks.bimanual_stack``), the summary is the first frame's, and ``arms`` holds each
@@ -67,7 +68,7 @@ def run_headless(
     sim.close()
     joint_log = read_joint_log(log_path)
     limits = model.q_min, model.q_max, model.v_max
-    summary: dict = joint_log.summary(*limits)
+    summary: dict = {**joint_log.summary(*limits), **sim.self_distances.summary()}
     if len(frames) > 1:
         logs = [joint_log, *(joint_log.others[f] for f in frames[1:])]
         summary["arms"] = {f: log.summary(*limits) for f, log in zip(frames, logs, strict=True)}
@@ -131,6 +132,7 @@ def format_summary(result: RunResult) -> str:
             *errors,
             f"limit violations   position {s['pos_limit_violations']}   velocity "
             f"{s['vel_limit_violations']}   failed solves {s['failures']}",
+            f"self-collision     min distance {_mm(s, 'min_distance_m')}   penetrations {s['penetrations']}",
             f"tick time          median {s['tick_median_us']:.0f} µs   p99 {s['tick_p99_us']:.0f} µs   "
             f"over budget {result.stats.budget_misses}/{result.stats.ticks}",
             f"log                {result.log_path}",
@@ -142,7 +144,7 @@ def _error_lines(s: dict, arm: str) -> list[str]:
     """The position and orientation error lines of one end effector's summary."""
 
     def mm(key: str) -> str:
-        return "n/a" if s[key] is None else f"{s[key] * 1e3:8.4f} mm"
+        return _mm(s, key)
 
     def mrad(key: str) -> str:
         return "n/a" if s[key] is None else f"{s[key] * 1e3:8.4f} mrad"
@@ -154,3 +156,7 @@ def _error_lines(s: dict, arm: str) -> list[str]:
         f"{prefix + 'orientation error':<18} max {mrad('ori_err_max_rad')} rms {mrad('ori_err_rms_rad')} "
         f"steady max {mrad('ori_err_steady_max_rad')}",
     ]
+
+
+def _mm(s: dict, key: str) -> str:
+    return "n/a" if s[key] is None else f"{s[key] * 1e3:8.4f} mm"
