@@ -4,7 +4,9 @@ The standard stack (hard position and velocity limits; level 0 ``JointLimitTask`
 ``left_gripper`` following a moving target; level 2 ``Posture`` + ``MinJointVelocity``) on the Baxter left arm
 is timed with every HQP backend and against mink's closest equivalent (FrameTask + PostureTask +
 ConfigurationLimit + VelocityLimit, daqp, on the MuJoCo left arm). A scaling sweep times the HQP (daqp) with
-1 to 6 levels and with 7 vs 14 DoF (both arms, one FramePose per gripper).
+1 to 6 levels and with 7 vs 14 DoF (both arms, one FramePose per gripper). ``bimanual-collision`` is the
+bimanual stack (``tasks.bimanual_stack``: both grippers, self-collision avoidance on both arms) with the
+grippers 15 cm apart, so that arm-arm pairs are inside their influence distance and give rows at every tick.
 
 All configurations replay the same recorded trajectory (joint positions and targets of a closed-loop run) and
 are interleaved round-robin, tick by tick, so that machine noise hits all of them alike. Target updates are
@@ -37,13 +39,20 @@ from tasks import (
     JointVelocityLimits,
     MinJointVelocity,
     Posture,
+    bimanual_stack,
     standard_stack,
 )
+from tasks.bimanual import GRIPPERS
 
 DT = 0.01
 RADIUS, FREQUENCY = 0.05, 0.5  # target circle [m], [Hz]
 Q_START = {"left": np.array([0.0, -0.6, 0.0, 1.2, 0.0, 0.6, 0.0])}
 Q_START["right"] = Q_START["left"].copy()
+#: Both arms reaching in front of the torso, grippers 15 cm apart (mirror images): arm-arm pairs active.
+MIRROR = np.array([-1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+Q_CLOSE = np.concatenate(
+    [[-1.0, -0.6, 0.0, 1.2, 0.0, 0.6, 0.0], MIRROR * [-1.0, -0.6, 0.0, 1.2, 0.0, 0.6, 0.0]]
+)
 FRAMES = {"left": "left_gripper", "right": "right_gripper"}
 
 
@@ -62,11 +71,14 @@ class Trajectory:
     targets: dict[str, list[tuple[pin.SE3, np.ndarray]]]
 
 
-def record(model: RobotModel, frames: tuple[str, ...], ticks: int) -> Trajectory:
+def record(
+    model: RobotModel, frames: tuple[str, ...], ticks: int, q_start: np.ndarray | None = None
+) -> Trajectory:
     """Closed-loop run of the standard stack following circles: the states every configuration replays."""
     stack = standard_stack(model, frames)
     controller = Controller(stack, HQP(stack), model, dt_nominal=DT)
     q = np.concatenate([Q_START[side] for side in ("left", "right") if FRAMES[side] in frames])
+    q = q if q_start is None else q_start
     model.update(q)
     starts = {frame: model.frame_pose(frame) for frame in frames}
     trajectory = Trajectory([], {frame: [] for frame in frames})
@@ -181,7 +193,22 @@ def configurations(ticks: int) -> dict[str, Config]:
     configs["dof-14"] = hqp_tick(
         both, standard_stack(both, ("left_gripper", "right_gripper")), trajectory_both
     )
+    close = baxter.load("both")
+    trajectory_close = record(close, GRIPPERS, ticks, Q_CLOSE)
+    configs["bimanual-collision"] = hqp_tick(close, bimanual_stack(close), trajectory_close)
     return configs
+
+
+def collision_rows(ticks: int, every: int = 10) -> tuple[float, int]:
+    """Mean and smallest number of self-collision rows over ``bimanual-collision``'s replayed states."""
+    model = baxter.load("both")
+    trajectory = record(model, GRIPPERS, ticks, Q_CLOSE)
+    task = bimanual_stack(model).task("SelfCollisionAvoidance")
+    counts = []
+    for q in trajectory.q[::every]:
+        model.update(q)
+        counts.append(task.rows(State(model, q, np.zeros(model.nq), DT)).m)
+    return float(np.mean(counts)), int(min(counts))
 
 
 def measure(configs: dict[str, Config], iterations: int, warmup: int) -> dict[str, list[float]]:
@@ -238,6 +265,11 @@ def checks(rows: list[dict[str, float | str]]) -> list[tuple[str, bool, str]]:
             f"ratio {med['dof-14'] / med['dof-7']:.2f}",
         ),
         (
+            "bimanual-collision ≤ 2 × dof-7",
+            med["bimanual-collision"] <= 2.0 * med["dof-7"],
+            f"ratio {med['bimanual-collision'] / med['dof-7']:.2f}",
+        ),
+        (
             "levels: at most linear growth",
             per_level[-1] <= 6.0 * per_level[0],
             f"levels-6 / levels-1 = {per_level[-1] / per_level[0]:.2f} (linear: ≤ 6)",
@@ -252,6 +284,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"{'configuration':<20} {'median µs':>10} {'p99 µs':>10} {'mean µs':>10}")
     for row in rows:
         print(f"{row['name']:<20} {row['median_us']:>10.1f} {row['p99_us']:>10.1f} {row['mean_us']:>10.1f}")
+    mean_rows, fewest = collision_rows(args.warmup + args.iterations)
+    print(f"bimanual-collision: {mean_rows:.1f} self-collision rows a tick on average (at least {fewest})")
     goals = checks(rows)
     for label, ok, detail in goals:
         print(f"{'PASS' if ok else 'MISS'}  {label}: {detail}")

@@ -13,7 +13,7 @@ from benchmarks import tick
 from robots import baxter
 from taskctl.cli import main
 
-NAMES = {"hqp-daqp", "hqp-proxqp", "hqp-osqp", "mink-daqp", "dof-7", "dof-14"} | {
+NAMES = {"hqp-daqp", "hqp-proxqp", "hqp-osqp", "mink-daqp", "dof-7", "dof-14", "bimanual-collision"} | {
     f"levels-{k}" for k in range(1, 7)
 }
 
@@ -26,9 +26,10 @@ def test_short_run_writes_every_configuration(tmp_path: Path, capsys: pytest.Cap
     assert set(rows) >= NAMES
     for row in rows.values():
         assert 0 < row["median_us"] <= row["p99_us"]
-    assert len(payload["goals"]) == 4
+    assert len(payload["goals"]) == 5
     printed = capsys.readouterr().out
     assert "hqp-daqp" in printed and "mink-daqp" in printed
+    assert "self-collision rows a tick" in printed
 
 
 @pytest.mark.parametrize("levels", range(1, 7))
@@ -50,12 +51,14 @@ def test_recorded_trajectory_follows_the_circle() -> None:
 
 
 def test_goal_checks() -> None:
-    medians = {"hqp-daqp": 30.0, "mink-daqp": 90.0, "dof-7": 30.0, "dof-14": 50.0}
+    medians = {"hqp-daqp": 30.0, "mink-daqp": 90.0, "dof-7": 30.0, "dof-14": 50.0, "bimanual-collision": 59.0}
     medians |= {f"levels-{k}": 10.0 * k for k in range(1, 7)}
     rows = [{"name": name, "median_us": value} for name, value in medians.items()]
     assert all(ok for _, ok, _ in tick.checks(rows))
     rows[0]["median_us"] = 60.0
     assert [ok for _, ok, _ in tick.checks(rows)][:2] == [False, False]
+    rows[4]["median_us"] = 61.0
+    assert [ok for _, ok, _ in tick.checks(rows)][3] is False
 
 
 def test_arguments() -> None:
@@ -63,3 +66,8 @@ def test_arguments() -> None:
     tick.add_arguments(parser)
     args = parser.parse_args([])
     assert args.iterations > 0 and args.json is None
+
+
+def test_bimanual_collision_states_have_active_arm_pairs() -> None:
+    mean_rows, fewest = tick.collision_rows(30, every=5)
+    assert fewest >= 1 and mean_rows >= 2
