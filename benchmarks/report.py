@@ -99,6 +99,22 @@ COLLISION_COLUMNS = (
 """The ``self-collision`` scenario's table: the robot's distance to itself in the simulation (penetrations:
 ticks below 0) and the position error where the reference is free."""
 
+BIMANUAL_COLUMNS = (
+    Column("left pos max [mm]", "left_pos_err_max_m", 1e3, best=True),
+    Column("left pos RMS [mm]", "left_pos_err_rms_m", 1e3, best=True),
+    Column("right pos max [mm]", "right_pos_err_max_m", 1e3, best=True),
+    Column("right pos RMS [mm]", "right_pos_err_rms_m", 1e3, best=True),
+    Column("left ori RMS [mrad]", "left_ori_err_rms_rad", 1e3, best=True),
+    Column("right ori RMS [mrad]", "right_ori_err_rms_rad", 1e3, best=True),
+    Column("min dist [mm]", "min_distance_m", 1e3, 1),
+    Column("penetrations", "penetrations"),
+    Column("q viol.", "pos_limit_violations"),
+    Column("fail.", "failures"),
+    Column("tick med [µs]", "tick_median_us", 1.0, 0),
+    Column("tick p99 [µs]", "tick_p99_us", 1.0, 0),
+)
+"""The ``bimanual`` scenario's table: each gripper's tracking error and the robot's distance to itself."""
+
 REACH_COLUMNS = (
     Column("success [%]", "success_rate", 100.0, 1),
     Column("1st attempt [%]", "first_attempt_rate", 100.0, 1),
@@ -120,13 +136,15 @@ def markdown(
     results: Sequence[CaseResult],
     reach_scenario: str = "random-reach",
     collision_scenario: str = "self-collision",
+    bimanual_scenario: str = "bimanual",
 ) -> str:
     """The report as Markdown: tracking table, self-collision and reach tables, then the notes of skipped
     cases."""
-    special = (reach_scenario, collision_scenario)
+    special = (reach_scenario, collision_scenario, bimanual_scenario)
     tracking = [r for r in results if r.scenario not in special and not r.skipped]
     collision = [r for r in results if r.scenario == collision_scenario and not r.skipped]
     reach = [r for r in results if r.scenario == reach_scenario and not r.skipped]
+    bimanual = [r for r in results if r.scenario == bimanual_scenario and not r.skipped]
     parts = []
     if tracking:
         parts.append(
@@ -135,6 +153,9 @@ def markdown(
     if collision:
         table = _table(collision, COLLISION_COLUMNS, lambda r: [r.solver], ["solver"])
         parts.append(f"{collision_scenario}\n\n{table}")
+    if bimanual:
+        table = _table(bimanual, BIMANUAL_COLUMNS, lambda r: [r.solver], ["solver"])
+        parts.append(f"{bimanual_scenario}\n\n{table}")
     if reach:
         parts.append(f"{reach_scenario}\n\n" + _table(reach, REACH_COLUMNS, lambda r: [r.solver], ["solver"]))
     goals = Goals().check(results)
@@ -187,6 +208,7 @@ class Goals:
         reach: the reach scenario's name; success: the success rate it must reach there.
         collision: the self-collision scenario's name; security_distance: the smallest distance [m] the
             solver must keep there, in the simulation, with no penetration (d_s of the standard stack).
+        bimanual: the two-arm scenario's name (the same distance goal: the arms never touch).
         error_key: the tracking error compared across solvers (its backend variants, ``<solver>-…``, are
             not counted as others).
     """
@@ -198,6 +220,7 @@ class Goals:
     error_key: str = "pos_err_rms_m"
     collision: str = "self-collision"
     security_distance: float = SelfCollisionAvoidance.security_distance
+    bimanual: str = "bimanual"
 
     def check(self, results: Sequence[CaseResult]) -> list[str]:
         """One line per goal and scenario: ``PASS``/``MISS`` with the numbers behind it."""
@@ -207,7 +230,7 @@ class Goals:
             cases = {r.solver: r.metrics for r in ran if r.scenario == scenario}
             if self.solver not in cases:
                 continue
-            if scenario == self.collision:  # (a solver that goes through the torso tracks best)
+            if scenario in (self.collision, self.bimanual):  # (going through the torso tracks best)
                 lines.append(self._apart(scenario, cases[self.solver]))
             else:
                 check = self._reach_success if scenario == self.reach else self._lowest_error

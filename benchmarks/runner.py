@@ -34,10 +34,12 @@ tick-time keys over every tick of every attempt. Every case also has ``job_wall_
 from __future__ import annotations
 
 import math
+import tempfile
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -46,6 +48,7 @@ from benchmarks.mink_solver import for_baxter
 from benchmarks.report import CaseResult, Value
 from benchmarks.scenarios import (
     REACH,
+    BimanualScenario,
     ReachScenario,
     ScenarioOptions,
     ScenarioUnavailableError,
@@ -64,6 +67,9 @@ from taskctl.solution import Solver
 from taskctl.solvers import Weighter
 from taskctl.stack import Stack
 from taskctl.task import State
+from taskctl.teleop.joint_log import read_joint_log
+from taskctl.teleop.track import run_headless
+from tasks.bimanual import GRIPPERS, bimanual_stack
 from tasks.standard import standard_stack
 
 DT = 0.01
@@ -469,8 +475,52 @@ def run_part(part: Part) -> PartResult:
         rig = Rig(job.solver, model.neutral(), kinematic=True)
         outcomes = run_reach(scenario, rig, goals)
         return PartResult(time.perf_counter() - started, outcomes=outcomes)
+    if isinstance(scenario, BimanualScenario):
+        return PartResult(time.perf_counter() - started, run_bimanual(scenario, job.solver, job.kinematic))
     result = run_tracking(scenario, Rig(job.solver, scenario.q0, job.kinematic))
     return PartResult(time.perf_counter() - started, result)
+
+
+#: The per-arm metrics of ``bimanual`` (prefixed ``left_`` / ``right_``).
+ARM_KEYS = ("pos_err_max_m", "pos_err_rms_m", "ori_err_max_rad", "ori_err_rms_rad")
+
+
+def run_bimanual(scenario: BimanualScenario, solver: str, kinematic: bool) -> CaseResult:
+    """Both arms through the session runner of ``taskctl track`` (``run_headless``: the bimanual stack, the
+    MuJoCo Baxter reading both grippers and its self-distance), metrics per arm; a solver outside the
+    registry (mink) is a noted skip."""
+    if solver not in solvers.names():
+        return CaseResult(scenario.name, solver, note="skipped: no two-arm adapter for this solver")
+    model = baxter.load("both")
+    with tempfile.TemporaryDirectory() as folder:
+        run = run_headless(
+            model,
+            lambda _: scenario.source,
+            solver=solver,
+            q0=scenario.q0,
+            log_path=Path(folder) / "log.csv",
+            kinematic=kinematic,
+            frames=GRIPPERS,
+            stack=bimanual_stack(model),
+        )
+        log = read_joint_log(run.log_path).running()
+    summary = run.summary
+    arms = {
+        f"{side}_{key}": summary["arms"][frame][key]
+        for side, frame in zip(("left", "right"), GRIPPERS, strict=True)
+        for key in ARM_KEYS
+    }
+    shared = ("min_distance_m", "penetrations", "pos_limit_violations", "vel_limit_violations", "failures")
+    timing = {"tick_median_us": summary["tick_median_us"], "tick_p99_us": summary["tick_p99_us"]}
+    metrics = {**arms, **{key: summary[key] for key in shared}, **timing, "ticks": len(log)}
+    pos = np.maximum(
+        np.linalg.norm(log.pos_err, axis=1), np.linalg.norm(log.others[GRIPPERS[1]].pos_err, axis=1)
+    )
+    ori = np.maximum(
+        np.linalg.norm(log.ori_err, axis=1), np.linalg.norm(log.others[GRIPPERS[1]].ori_err, axis=1)
+    )
+    series = {"t": log.t.tolist(), "pos_err": pos.tolist(), "ori_err": ori.tolist()}
+    return CaseResult(scenario.name, solver, metrics, series)
 
 
 def merge(job: Job, results: Sequence[PartResult]) -> CaseResult:

@@ -38,6 +38,10 @@ Joints are addressed by name (``left_s0`` …), so the scenarios hold for any mo
   through the estimator pipeline and the teleop mapping (the sim's ``replay:`` source, clutch engaged
   throughout), recorded at 100 Hz from 35 s (the movement starts at 36.8 s) for 30 s (10 s with ``quick``),
   from the ``READY`` pose; skipped with a note when the recording is absent.
+- ``bimanual``: both arms (14 joints, ``tasks.bimanual_stack``): from the grippers far apart, the left one
+  reaches high across the body's midline while the right one reaches low toward it, so that their paths
+  cross in the top view (0.52 m apart in height), and back (joint paths, 3 s each way). The arms never
+  touch (the path keeps every pair ≥ 2.2 cm apart); tracking error is reported per arm.
 """
 
 from __future__ import annotations
@@ -51,10 +55,13 @@ import numpy as np
 import pinocchio as pin
 
 from benchmarks.paths import CurveReference, FigureEight, JointPathReference, Line, SampledReference
+from robots import baxter
 from taskctl.model import RobotModel
 from taskctl.reference import ReferenceSource
 from taskctl.task import State
+from taskctl.teleop.bimanual import PairSource
 from taskctl.teleop.sources import EE_FRAME, HalfCircle, make_source
+from tasks.bimanual import GRIPPERS
 from tasks.collision import SelfCollisionAvoidance
 from tasks.safety import JointLimitTask
 from tasks.standard import standard_stack
@@ -167,7 +174,28 @@ class ReachScenario:
         return low + (high - low) * np.random.default_rng((self.seed, goal, attempt)).random(len(low))
 
 
-Scenario = TrackingScenario | ReachScenario
+@dataclass(frozen=True)
+class BimanualScenario:
+    """Follow one reference per gripper with both arms from ``q0`` (14 joints, left arm first).
+
+    Attributes:
+        name, description: as for ``TrackingScenario``.
+        q0: start configuration [rad] of the both-arm model.
+        source: ``(left, right)`` references (a ``taskctl.teleop.bimanual.PairSource``).
+    """
+
+    name: str
+    description: str
+    q0: np.ndarray
+    source: PairSource
+
+    @property
+    def duration(self) -> float:
+        """Length of the scenario [s]."""
+        return float(self.source.duration)
+
+
+Scenario = TrackingScenario | ReachScenario | BimanualScenario
 
 
 @dataclass(frozen=True)
@@ -352,6 +380,26 @@ def _recorded_phone(model: RobotModel, q0: np.ndarray, path: str, window: float)
     return _PHONE_CACHE[key]
 
 
+_MIRROR = np.array([-1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0])  # (a left-arm configuration's mirror image)
+BIMANUAL_APART = np.concatenate(
+    [[0.3, -0.9, 0.0, 1.3, 0.0, 0.6, 0.0], _MIRROR * [0.3, -0.1, 0.0, 1.3, 0.0, 0.6, 0.0]]
+)
+BIMANUAL_CROSSED = np.concatenate(
+    [[-1.2, -0.9, 0.0, 1.3, 0.0, 0.6, 0.0], _MIRROR * [-1.2, -0.1, 0.0, 1.3, 0.0, 0.6, 0.0]]
+)
+"""Both arms [rad], left arm raised (s1 −0.9), right one lowered (s1 −0.1): apart, and swung inward (the left
+gripper past the midline, the right one up to it)."""
+
+
+def bimanual(model: RobotModel, options: ScenarioOptions) -> BimanualScenario:
+    """Crossing paths of both grippers (see the module docstring); builds its own both-arm model."""
+    both = baxter.load("both", limits="urdf")
+    waypoints = [BIMANUAL_APART, BIMANUAL_CROSSED, BIMANUAL_APART]
+    left, right = (JointPathReference(both, frame, waypoints, segment_duration=3.0) for frame in GRIPPERS)
+    description = "both grippers on crossing paths (left high, right low) and back, 3 s each"
+    return BimanualScenario("bimanual", description, BIMANUAL_APART.copy(), PairSource(left, right))
+
+
 Builder = Callable[[RobotModel, ScenarioOptions], Scenario]
 
 BUILDERS: dict[str, Builder] = {
@@ -361,6 +409,7 @@ BUILDERS: dict[str, Builder] = {
     "joint-limit": joint_limit,
     "singularity": singularity,
     "self-collision": self_collision,
+    "bimanual": bimanual,
     REACH: random_reach,
     "phone": phone,
 }

@@ -206,3 +206,36 @@ def test_two_arm_session_tracks_both_sources(both, tmp_path: Path) -> None:  # n
         assert np.abs(arm.ref_twist[100:140, :3]).max() > 0.05  # (both move)
         assert np.linalg.norm(arm.pos_err, axis=1)[100:].max() < 5e-3
         assert np.abs(arm.ref_twist[-20:, :3]).max() < 1e-9  # (clutch released: both hold)
+
+
+def test_bimanual_scenario_paths_cross_and_stay_apart(both) -> None:  # noqa: ANN001
+    from benchmarks.scenarios import BimanualScenario, build
+    from taskctl.task import State
+    from tasks import SelfCollisionAvoidance
+
+    scenario = build("bimanual", baxter.load())
+    assert isinstance(scenario, BimanualScenario) and scenario.duration == pytest.approx(7.5)
+    left0, right0 = scenario.source.at(0.0)
+    left1, right1 = scenario.source.at(3.5)  # (crossed)
+    assert left0.pose.translation[1] > right0.pose.translation[1] + 0.5
+    assert left1.pose.translation[1] < 0.0  # (the left gripper is past the midline)
+    assert left1.pose.translation[2] - right1.pose.translation[2] > 0.4  # (high and low: no contact)
+    clearance = SelfCollisionAvoidance(both)
+    path = scenario.source.members[0]
+    for t in np.linspace(0.0, scenario.duration, 16):
+        q = path.joint_state(t)[0]
+        both.update(q)
+        assert clearance.distances(State(both, q, np.zeros(14), 0.01), 1.0)[1].min() > 0.02
+
+
+@pytest.mark.slow
+def test_bench_track_bimanual_reports_both_arms(tmp_path: Path) -> None:
+    argv = ["bench", "track", "--scenario", "bimanual", "--solver", "hqp", "--solver", "mink", "--kinematic"]
+    assert main([*argv, "--out", str(tmp_path)]) == 0
+    records = json.loads((tmp_path / "results.json").read_text())["results"]
+    hqp = next(r for r in records if r["solver"] == "hqp")
+    assert hqp["left_pos_err_rms_m"] < 1e-3 and hqp["right_pos_err_rms_m"] < 1e-3
+    assert hqp["penetrations"] == 0 and hqp["min_distance_m"] > 0.01
+    assert "no two-arm adapter" in next(r for r in records if r["solver"] == "mink")["note"]
+    report = (tmp_path / "report.md").read_text()
+    assert "| hqp |" in report and "PASS bimanual" in report

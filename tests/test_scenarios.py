@@ -12,7 +12,7 @@ from taskctl.geometry import pose_error
 from taskctl.task import State
 from tasks import SelfCollisionAvoidance
 
-TRACKING = [name for name in scenarios.names() if name not in ("random-reach", "phone")]
+TRACKING = [name for name in scenarios.names() if name not in ("random-reach", "phone", "bimanual")]
 
 
 @pytest.fixture(scope="module")
