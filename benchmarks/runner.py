@@ -488,10 +488,14 @@ ARM_KEYS = ("pos_err_max_m", "pos_err_rms_m", "ori_err_max_rad", "ori_err_rms_ra
 def run_bimanual(scenario: BimanualScenario, solver: str, kinematic: bool) -> CaseResult:
     """Both arms through the session runner of ``taskctl track`` (``run_headless``: the bimanual stack, the
     MuJoCo Baxter reading both grippers and its self-distance), metrics per arm; a solver outside the
-    registry (mink) is a noted skip."""
+    registry (mink), or one that cannot take two pose tasks (analytic6), is a noted skip."""
     if solver not in solvers.names():
         return CaseResult(scenario.name, solver, note="skipped: no two-arm adapter for this solver")
     model = baxter.load("both")
+    try:
+        solvers.make(solver, bimanual_stack(model))
+    except ValueError as exc:  # (a one-pose-task solver: analytic6)
+        return CaseResult(scenario.name, solver, note=f"skipped: {exc}")
     with tempfile.TemporaryDirectory() as folder:
         run = run_headless(
             model,
