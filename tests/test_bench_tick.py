@@ -13,9 +13,11 @@ from benchmarks import tick
 from robots import baxter
 from taskctl.cli import main
 
-NAMES = {"hqp-daqp", "hqp-proxqp", "hqp-osqp", "mink-daqp", "dof-7", "dof-14", "bimanual-collision"} | {
-    f"levels-{k}" for k in range(1, 7)
-}
+NAMES = (
+    {"hqp-daqp", "hqp-daqp-no-collision", "hqp-proxqp", "hqp-osqp", "mink-daqp", "dof-7", "dof-14"}
+    | {"bimanual-collision"}
+    | {f"levels-{k}" for k in range(1, 7)}
+)
 
 
 def test_short_run_writes_every_configuration(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
