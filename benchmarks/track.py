@@ -9,16 +9,18 @@ bar, prints the Markdown report and writes ``DIR/report.md``, ``DIR/results.json
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
 from rich.console import Console
 
-from benchmarks import launch, scenarios
+from benchmarks import launch, scenarios, transitions
 from benchmarks.plots import plot_all
 from benchmarks.report import write
 from benchmarks.runner import Job, solver_names
 from taskctl.controller import DEFAULT_INTEGRATION, INTEGRATIONS
+from taskctl.solvers import names as registry_names
 
 DEFAULT_OUT = Path("out/bench")
 
@@ -35,6 +37,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--integration", choices=INTEGRATIONS, default=DEFAULT_INTEGRATION,
         help=f"the controller's integration rule (default {DEFAULT_INTEGRATION})",
+    )  # fmt: skip
+    parser.add_argument(
+        "--transitions", action="store_true",
+        help="also measure the transitions section (always on when no --scenario is given)",
     )  # fmt: skip
 
 
@@ -73,10 +79,27 @@ def run(args: argparse.Namespace) -> int:
     }
     order = {name: index for index, name in enumerate(scenarios.names())}
     results.sort(key=lambda r: order[r.scenario])
-    print(write(results, meta, args.out, args.json), end="")
+    text = write(results, meta, args.out, args.json)
+    if args.transitions or not args.scenario:
+        text += _transitions(args, console)
+    print(text, end="")
     for path in plot_all(results, args.out):
         console.print(f"wrote {path}")
     console.print(
         f"wrote {args.out / 'report.md'} and {args.out / 'results.json'} in {meta['wall_time_s']} s"
     )
     return launch.INTERRUPTED if grid.interrupted else 0
+
+
+def _transitions(args: argparse.Namespace, console: Console) -> str:
+    """Measure the transitions section for the selected registry solvers; append it to the report files."""
+    chosen = [name for name in args.solver or solver_names() if name in registry_names()]
+    console.print(f"transitions: {len(chosen)} solvers")
+    text, records = transitions.section(chosen)
+    with (args.out / "report.md").open("a") as report:
+        report.write(text)
+    for path in [args.out / "results.json", *([args.json] if args.json else [])]:
+        data = json.loads(path.read_text())
+        data["transitions"] = records
+        path.write_text(json.dumps(data, indent=2))
+    return text

@@ -19,6 +19,7 @@ from taskctl.model import RobotModel
 from taskctl.solution import Solution, Solver
 from taskctl.stack import Stack
 from taskctl.task import State
+from taskctl.transition import DEFAULT_DURATION, BlendedSolver
 
 LOG = logging.getLogger(__name__)
 
@@ -114,7 +115,8 @@ class Controller:
     def reset(self) -> None:
         """Forget all history: previous time and command (the next step is an Euler step at ``dt_nominal``),
         the solver's warm starts and the tasks' internal state. ``failures``, ``scaled`` and ``steps`` keep
-        counting."""
+        counting. A running transition ends: the changed stack is used from the next step on."""
+        self._finish_transition()
         self._t_prev = None
         self._qdot_prev = np.zeros(self.model.nq)
         self.solver.reset()
@@ -131,6 +133,15 @@ class Controller:
         self.steps, self.failures, self.scaled = counts
         return step
 
+    def switch(self, solver: Solver, duration: float = DEFAULT_DURATION) -> None:
+        """Change to ``solver`` (on a changed stack: a task added, removed or re-masked; the same hard limits)
+        without a velocity step: from the next step on, the command ramps from the current solver's to the new
+        one's over ``duration`` seconds (0: a hard switch), see :class:`taskctl.transition.BlendedSolver`.
+        ``stack`` is the new one at once (targets set on tasks the two stacks share reach both solves)."""
+        solver.reset()
+        self.solver = BlendedSolver(self.solver, solver, duration)
+        self.stack = solver.stack
+
     def step(self, q: np.ndarray, t: float) -> Step:
         """One control step from the measured joint positions ``q`` [rad] at time ``t`` [s].
 
@@ -144,6 +155,8 @@ class Controller:
         first = self._t_prev is None
         state = State(self.model, q, self._qdot_prev, dt, t)
         solution = self.solver.solve(state)
+        if isinstance(self.solver, BlendedSolver) and self.solver.done(t):
+            self._finish_transition()
         self._t_prev = t
         self.steps += 1
         if not solution.ok:
@@ -172,6 +185,10 @@ class Controller:
         under &= lower <= 0.0
         ratios = np.concatenate([upper[over] / qdot[over], lower[under] / qdot[under]])
         return float(min(1.0, ratios.min(initial=1.0)))
+
+    def _finish_transition(self) -> None:
+        while isinstance(self.solver, BlendedSolver):
+            self.solver = self.solver.target
 
     def _period(self, t: float) -> float:
         if self._t_prev is None:

@@ -1,5 +1,6 @@
 """Task objects: safety, tracking and optimization tasks for taskctl stacks."""
 
+from tasks.bimanual import bimanual_stack
 from tasks.collision import SelfCollisionAvoidance
 from tasks.constraints import JointFreeze, LinearEquality
 from tasks.frames import AxisAlignment, CenterOfMass, LookAt, RelativeFramePose
@@ -28,6 +29,7 @@ __all__ = [
     "RelativeFramePose",
     "SelfCollisionAvoidance",
     "approach_bounds",
+    "bimanual_stack",
     "icat_variant",
     "standard_stack",
 ]

@@ -4,9 +4,12 @@ States: ``idle`` (at the start configuration) → ``running`` ⇄ ``paused`` →
 ``pause`` (hold the last commanded configuration; the source clock stops), ``stop`` (back to the start
 configuration; tracker, tasks and source clock reset), ``set_default [Q1 … Qn]`` (the current or given
 configuration becomes the start one, for the tracker, the sink and the source alike), ``calibration``
-(capture the IMU↔end-effector alignment), ``clutch on|off`` (engage/disengage translation), ``exit``,
-``help``. ``Session.command(line)`` is what the interactive prompt calls; ``Session.tick(t)`` is what the
-fixed-rate loop calls. Both are thread-safe.
+(capture the IMU↔end-effector alignment), ``clutch on|off`` (engage/disengage translation: an IMU source's
+own clutch, else a :class:`~taskctl.teleop.gate.PoseGate`), ``orientation on|off`` (the same for the
+orientation), ``exit``, ``help``. Each engage/release ramps in over ``transition`` seconds
+(:class:`~taskctl.transition.ReferenceBlend`), so the command has no velocity step.
+``Session.command(line)`` is what the interactive prompt calls; ``Session.tick(t)`` is what the fixed-rate
+loop calls. Both are thread-safe.
 """
 
 from __future__ import annotations
@@ -23,7 +26,12 @@ import pinocchio as pin
 
 from taskctl.model import RobotModel
 from taskctl.reference import Reference, ReferenceSource
+from taskctl.teleop.gate import PoseGate
 from taskctl.teleop.joint_log import JointLogWriter, LogRow
+from taskctl.transition import DEFAULT_DURATION, ReferenceBlend
+
+References = Reference | tuple[Reference, ...]
+"""One reference per end effector: a tuple for several (both arms), in the order of the tracker's frames."""
 
 HELP = """commands:
   start              start (or resume) tracking the source
@@ -31,7 +39,8 @@ HELP = """commands:
   stop               go back to the start configuration and reset controller, tasks and source clock
   set_default [Q..]  make the current (or the given) configuration the start one
   calibration        capture the IMU <-> end-effector alignment (IMU sources)
-  clutch on|off      engage / disengage translation (IMU sources)
+  clutch on|off      engage / disengage translation (released: the position holds)
+  orientation on|off engage / disengage orientation tracking (released: the orientation holds)
   exit               shut down (the log is flushed)
   help               this text"""
 
@@ -60,9 +69,10 @@ class Tracker(Protocol):
     def reset(self, q: np.ndarray) -> None:
         """Forget all history; the robot is at ``q`` [rad], at rest."""
 
-    def track(self, q: np.ndarray, t: float, ref: Reference) -> Command:
+    def track(self, q: np.ndarray, t: float, ref: References) -> Command:
         """The command for this tick at time ``t`` [s]; ``q`` [rad] is the last commanded configuration (the
-        integration state of a position-controlled robot)."""
+        integration state of a position-controlled robot). ``ref``: one reference per end effector (a tuple
+        for several)."""
 
 
 class Sink(Protocol):
@@ -71,8 +81,8 @@ class Sink(Protocol):
     def apply(self, q_cmd: np.ndarray, qdot_cmd: np.ndarray, t: float) -> None:
         """Send a command for time ``t`` [s]: joint positions [rad] and velocities [rad/s]."""
 
-    def read(self) -> tuple[np.ndarray, pin.SE3]:
-        """The measured joint positions [rad] and end-effector pose (base frame)."""
+    def read(self) -> tuple[np.ndarray, pin.SE3 | tuple[pin.SE3, ...]]:
+        """The measured joint positions [rad] and end-effector pose (base frame; a tuple for several)."""
 
     def reset(self, q: np.ndarray) -> None:
         """Bring the robot to rest at ``q`` [rad] (a simulator puts it there, a real robot moves there)."""
@@ -112,6 +122,7 @@ class Session:
         log: joint log writer; every tick and every command is logged.
         notify: where messages go (e.g. ``print``).
         exit_when_done: exit on its own once a finite source has been played to its end.
+        transition: ramp time of a clutch or orientation engage/release [s] (0: a hard switch).
     """
 
     def __init__(
@@ -124,6 +135,7 @@ class Session:
         log: JointLogWriter | None = None,
         notify: Callable[[str], None] = lambda _: None,
         exit_when_done: bool = False,
+        transition: float = DEFAULT_DURATION,
     ) -> None:
         self.model = model
         self.tracker = tracker
@@ -132,6 +144,9 @@ class Session:
         self.log = log
         self.notify = notify
         self.exit_when_done = exit_when_done
+        self.transition = float(transition)
+        self._gates: list[PoseGate] = []
+        self._blends: list[ReferenceBlend] = []
         self.state = SessionState.IDLE
         self.failures = 0
         self.stalled_ticks = 0
@@ -146,6 +161,7 @@ class Session:
             "set_default": self._set_default,
             "calibration": self._calibration,
             "clutch": self._clutch,
+            "orientation": self._orientation,
             "exit": self._exit,
             "help": lambda _: HELP,
         }
@@ -231,13 +247,36 @@ class Session:
     def _clutch(self, args: list[str]) -> str:
         if args not in (["on"], ["off"]):
             raise ValueError("usage: clutch on|off")
-        if not isinstance(self._source, Clutchable):
-            return "this source has no clutch"
-        return self._source.clutch(args[0] == "on")
+        engaged = args[0] == "on"
+        if isinstance(self._source, Clutchable):
+            message = self._source.clutch(engaged)
+        elif self._set_gates("translation", engaged):
+            message = "clutch engaged: translation follows the source" if engaged else "clutch released"
+        else:
+            return f"clutch already {args[0]}"
+        self._begin_blends()
+        return message
+
+    def _orientation(self, args: list[str]) -> str:
+        if args not in (["on"], ["off"]):
+            raise ValueError("usage: orientation on|off")
+        if not self._set_gates("orientation", args[0] == "on"):
+            return f"orientation already {args[0]}"
+        self._begin_blends()
+        return "orientation follows the source" if args[0] == "on" else "orientation holds"
 
     def _exit(self, _: list[str]) -> str:
         self.state = SessionState.EXITED
         return "exiting"
+
+    def _set_gates(self, part: str, engaged: bool) -> bool:
+        if not self._gates:
+            self._gates.append(PoseGate())  # (before the first reference: one end effector, so far)
+        return any([gate.set(part, engaged) for gate in self._gates])
+
+    def _begin_blends(self) -> None:
+        for blend, ref in zip(self._blends, self._last_ref or (), strict=False):
+            blend.begin(ref, self.transition)
 
     # -- the loop -------------------------------------------------------------------------------------------
 
@@ -262,8 +301,9 @@ class Session:
             self.sink.apply(command.q, command.qdot, t)
             self._q_hold = command.q
             if self.log is not None:
-                ref = self._last_ref
-                ref_pose, twist = (ee, np.zeros(6)) if ref is None else (ref.pose, ref.twist)
+                ees = (ee,) if isinstance(ee, pin.SE3) else ee
+                refs = self._last_ref or tuple(Reference(t, pose) for pose in ees)
+                others = tuple((r.pose, r.twist, pose) for r, pose in zip(refs[1:], ees[1:], strict=True))
                 row = LogRow(
                     t,
                     self.state.value,
@@ -272,9 +312,10 @@ class Session:
                     command.q,
                     command.qdot,
                     q,
-                    ref_pose,
-                    twist,
-                    ee,
+                    refs[0].pose,
+                    refs[0].twist,
+                    ees[0],
+                    others,
                 )
                 self.log.write(row)
             if self.exit_when_done and self._source_t >= self._source.duration:
@@ -296,13 +337,22 @@ class Session:
         if self._stalled:
             self._stalled = False
             self._say(f"source resumed at source time {self._source_t:.2f} s")
-        self._last_ref = ref
-        command = self.tracker.track(self._q_hold, self._t, ref)
+        refs = self._filtered((ref,) if isinstance(ref, Reference) else tuple(ref))
+        self._last_ref = refs
+        command = self.tracker.track(self._q_hold, self._t, refs[0] if len(refs) == 1 else refs)
         if not (np.all(np.isfinite(command.q)) and np.all(np.isfinite(command.qdot))):
             command = self._hold("rejected: non-finite command")
         if command.status != "ok":
             self.failures += 1
         return command
+
+    def _filtered(self, refs: tuple[Reference, ...]) -> tuple[Reference, ...]:
+        """Each end effector's reference through its gate and its blend."""
+        while len(self._gates) < len(refs):
+            self._gates.append(PoseGate())
+        while len(self._blends) < len(refs):
+            self._blends.append(ReferenceBlend())
+        return tuple(b.apply(g.apply(r)) for r, g, b in zip(refs, self._gates, self._blends, strict=False))
 
     def _hold(self, status: str) -> Command:
         return Command(self._q_hold, np.zeros_like(self._q_hold), status)
@@ -313,9 +363,10 @@ class Session:
         self.sink.reset(q)
         self.tracker.reset(q)
         self._source = self.make_source(q)
+        self._gates, self._blends = [], []
         self._source_t = 0.0
         self._fresh = True
-        self._last_ref: Reference | None = None
+        self._last_ref: tuple[Reference, ...] | None = None
         self._stalled = False
         if self.state is not SessionState.EXITED:
             self.state = SessionState.IDLE

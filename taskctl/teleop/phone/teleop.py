@@ -68,7 +68,7 @@ class PhoneTeleop:
         self.push = SensorLoggerPush(self.link) if sensorlogger else None
 
     @classmethod
-    def from_args(cls, args: argparse.Namespace, model: RobotModel) -> PhoneTeleop:
+    def from_args(cls, args: argparse.Namespace, model: RobotModel, source: str) -> PhoneTeleop:
         token = args.token if args.token is not None else secrets.token_urlsafe(16)  # 128 bits
         if len(token) < MIN_TOKEN:
             raise ValueError(f"--token must have at least {MIN_TOKEN} characters")
@@ -79,7 +79,7 @@ class PhoneTeleop:
             raise ValueError("--lan: this machine has no LAN IPv4 address")
         host = lan[0] if lan else "127.0.0.1"
         cert, key = (args.cert, args.key) if args.cert is not None else ensure_certificate()
-        sensorlogger = args.source == "sensorlogger"
+        sensorlogger = source == "sensorlogger"
         return cls(
             model, token, cert, key, host, args.port, args.deadman, imu_csv_path(args.log), sensorlogger
         )
