@@ -204,7 +204,7 @@ def configurations(ticks: int) -> dict[str, Config]:
     pays its forward kinematics (a model shared by configurations would compute them for the first only)."""
     trajectory = record(baxter.load("left"), ("left_gripper",), ticks)
     trajectory_both = record(baxter.load("both"), ("left_gripper", "right_gripper"), ticks)
-    saturated = record(baxter.load("left"), ("left_gripper",), ticks, SATURATED)
+    saturated = record(baxter.load("left"), ("left_gripper",), ticks, circle_size=SATURATED)
 
     def standard(**options: object) -> Config:
         left = baxter.load("left")

@@ -127,11 +127,12 @@ def test_a_scenario_without_its_data_is_a_noted_skip(tmp_path) -> None:
 
 
 @pytest.mark.slow
-def test_self_collision_keeps_the_hqp_out_and_lets_jtranspose_through() -> None:
-    """The HQP keeps d_s (kinematic, where the command is the state); the Jacobian transpose has no use for
-    inequality rows and drives the gripper into the torso; both track the free part of the reference."""
+def test_self_collision_keeps_the_hqp_and_the_pose_followers_out() -> None:
+    """The HQP keeps d_s (kinematic, where the command is the state) and tracks the free part of the
+    reference; the Jacobian transpose keeps the collision rows too (a Constraint: its least-norm correction
+    of the command), less tightly than the HQP but without penetrating."""
     hqp = run_job(Job("self-collision", "hqp", kinematic=True)).metrics
     assert hqp["penetrations"] == 0 and hqp["min_distance_m"] >= 0.01 - 1e-5
     assert hqp["pos_err_free_rms_m"] < 2e-3 < hqp["pos_err_max_m"]  # (the torso stops it)
-    through = run_job(Job("self-collision", "jtranspose", kinematic=True)).metrics
-    assert through["penetrations"] > 100 and through["min_distance_m"] < -0.01
+    jtranspose = run_job(Job("self-collision", "jtranspose", kinematic=True)).metrics
+    assert jtranspose["penetrations"] == 0 and 0.0 < jtranspose["min_distance_m"] < 0.01
