@@ -229,6 +229,7 @@ def _init(ray: Any, address: str | None, num_cpus: int | None) -> None:
         ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
     else:
         ray.init(
+            address="local",  # (a new instance, even where a cluster runs on this machine)
             num_cpus=num_cpus or os.cpu_count(),
             include_dashboard=False,
             log_to_driver=False,

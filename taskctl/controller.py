@@ -16,7 +16,7 @@ import numpy as np
 
 from taskctl.hqp import HQP
 from taskctl.model import RobotModel
-from taskctl.solution import Solution, Solver
+from taskctl.solution import Solution, Solver, Status
 from taskctl.stack import Stack
 from taskctl.task import State
 from taskctl.transition import DEFAULT_DURATION, BlendedSolver
@@ -75,7 +75,8 @@ class Controller:
     qdot_prev)/2`` is the 2020 rule (Euler on the first step after construction or a reset). The result is
     clamped to the model's position limits. A failed solve holds the position with zero velocity, is counted
     in ``failures``, logged with its reason (logger ``taskctl.controller``, level WARNING) and reported in
-    the step.
+    the step. A *degraded* solve (ok, but some levels reported ``Status.FAILED``: the HQP keeps the levels
+    above a level no backend could solve) is counted in ``degraded`` and logged the same way.
 
     Args:
         stack: the task stack.
@@ -107,6 +108,7 @@ class Controller:
         self.dt_nominal, self.dt_min, self.dt_max = dt_nominal, dt_min, dt_max
         self.integration: Integration = integration
         self.failures = 0
+        self.degraded = 0
         self.scaled = 0
         self.steps = 0
         self._t_prev: float | None = None
@@ -114,8 +116,8 @@ class Controller:
 
     def reset(self) -> None:
         """Forget all history: previous time and command (the next step is an Euler step at ``dt_nominal``),
-        the solver's warm starts and the tasks' internal state. ``failures``, ``scaled`` and ``steps`` keep
-        counting. A running transition ends: the changed stack is used from the next step on."""
+        the solver's warm starts and the tasks' internal state. ``failures``, ``degraded``, ``scaled`` and
+        ``steps`` keep counting. A running transition ends: the changed stack is used from the next step on."""
         self._finish_transition()
         self._t_prev = None
         self._qdot_prev = np.zeros(self.model.nq)
@@ -127,10 +129,10 @@ class Controller:
         the numba kernels are compiled (on a first run, 10–25 s) or loaded from their cache and the solver's
         buffers are built, so that the first step of a real-time loop runs at its normal speed. The tasks
         need their targets; returns the step (``ok`` tells whether the stack solves at ``q``)."""
-        counts = self.steps, self.failures, self.scaled
+        counts = self.steps, self.failures, self.degraded, self.scaled
         step = self.step(q, 0.0)
         self.reset()
-        self.steps, self.failures, self.scaled = counts
+        self.steps, self.failures, self.degraded, self.scaled = counts
         return step
 
     def switch(self, solver: Solver, duration: float = DEFAULT_DURATION) -> None:
@@ -165,6 +167,9 @@ class Controller:
             self._qdot_prev = np.zeros(self.model.nq)
             q_hold = np.minimum(np.maximum(q, self.model.q_min), self.model.q_max)
             return Step(self._qdot_prev.copy(), q_hold, dt, solution)
+        if any(level.status is Status.FAILED for level in solution.levels):
+            self.degraded += 1
+            LOG.warning("degraded solve at t = %.4f s (%s): %s", t, solution.solver, solution.message)
         scale = self._scale(solution.qdot, state) if self.stack.limits else 1.0
         qdot = solution.qdot * scale
         if scale < 1.0 - SCALE_TOL:

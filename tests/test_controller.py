@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,8 +14,9 @@ from hypothesis import strategies as st
 from robots import baxter
 from taskctl import HQP, Rows, Solution, Solver, Stack, State, Status, Task
 from taskctl.controller import Controller
+from taskctl.solution import LevelReport
 from tasks import standard_stack
-from tasks.optimization import Posture
+from tasks.optimization import MinJointVelocity, Posture
 from tasks.safety import JointPositionLimits, JointVelocityLimits
 from tasks.tracking import FramePose
 
@@ -368,3 +370,26 @@ def test_random_self_penetrating_states_give_clean_commands(position: list[float
         assert np.all(step.q_next >= ARM.q_min) and np.all(step.q_next <= ARM.q_max)
         assert step.ok or not step.qdot.any()
         q = step.q_next
+
+
+def test_a_degraded_solve_is_counted_and_logged(caplog: pytest.LogCaptureFixture) -> None:
+    """An ok solve with a FAILED level (the HQP keeping the levels above one no backend solved) is a
+    reported event: counted in ``degraded`` and logged at WARNING, the command applied."""
+
+    class Degraded(Solver):
+        name = "degraded"
+
+        def solve(self, state: State) -> Solution:
+            levels = [LevelReport(0.0, 0.0, 0, Status.OK, 0.0), LevelReport(1.0, 0.0, 0, Status.FAILED, 0.0)]
+            return Solution(
+                np.full(state.model.nq, 0.01), Status.OK, self.name, levels, 0.0, "level 1 failed"
+            )
+
+    model = baxter.load("left")
+    stack = Stack([[MinJointVelocity()]])
+    controller = Controller(stack, Degraded(stack), model)
+    with caplog.at_level(logging.WARNING, logger="taskctl.controller"):
+        step = controller.step(model.neutral(), 0.0)
+    assert step.ok and controller.degraded == 1 and controller.failures == 0
+    np.testing.assert_allclose(step.qdot, 0.01)
+    assert "degraded solve" in caplog.text and "level 1 failed" in caplog.text
