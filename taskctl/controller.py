@@ -117,7 +117,7 @@ class Controller:
     def reset(self) -> None:
         """Forget all history: previous time and command (the next step is an Euler step at ``dt_nominal``),
         the solver's warm starts and the tasks' internal state. ``failures``, ``degraded``, ``scaled`` and
-        ``steps`` keep counting. A running transition ends: the changed stack is used from the next step on."""
+        ``steps`` keep counting. A running transition ends: the changed stack is used from now on."""
         self._finish_transition()
         self._t_prev = None
         self._qdot_prev = np.zeros(self.model.nq)
