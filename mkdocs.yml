@@ -11,7 +11,7 @@ nav:
       - Robot models: api/robots.md
       - Task protocol and stack: api/core.md
       - Tasks: api/tasks.md
-      - Simulation: api/sim.md
+      - Sinks (MuJoCo, callback): api/sinks.md
 plugins:
   - search
   - mkdocstrings:

@@ -216,7 +216,7 @@ class MinkSolver(Solver):
 
 def _mink_limit(limit: Limit, model: RobotModel, mj_model: mujoco.MjModel) -> mink.Limit:
     if isinstance(limit, JointPositionLimits):
-        return mink.ConfigurationLimit(mj_model, gain=limit.gain)
+        return mink.ConfigurationLimit(mj_model, gain=limit.fraction)
     if isinstance(limit, JointVelocityLimits):
         speeds = limit.scale * model.v_max
         return mink.VelocityLimit(mj_model, dict(zip(model.joint_names, speeds, strict=True)))

@@ -64,7 +64,7 @@ from taskctl.geometry import pose_error
 from taskctl.metrics import SelfDistance, limit_violations, summarize
 from taskctl.model import RobotModel
 from taskctl.reference import Reference
-from taskctl.sim import MujocoSim
+from taskctl.sinks import MujocoSim
 from taskctl.solution import Solver
 from taskctl.solvers import Weighter
 from taskctl.stack import Stack

@@ -70,7 +70,9 @@ PARAMETERS: dict[str, Parameter] = {
     ),
     "tracking_gain": Parameter(float, _stack_default("tracking_gain"), "CLIK gain of the frame task [1/s]"),
     "margin": Parameter(float, _stack_default("margin"), "joint-limit band [rad]"),
-    "limit_gain": Parameter(float, _stack_default("limit_gain"), "fraction of a limit distance per period"),
+    "limit_fraction": Parameter(
+        float, _stack_default("limit_fraction"), "fraction of a limit distance per period"
+    ),
     "posture_gain": Parameter(float, _stack_default("posture_gain"), "posture rate [1/s]"),
     "backend": Parameter(_backend, "daqp", "the HQP's QP backend (hqp solvers only)"),
 }

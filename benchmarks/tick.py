@@ -196,7 +196,7 @@ def level_stack(model: RobotModel, levels: int) -> Stack:
         5: [safety, position, orientation, posture, minimum],
         6: [safety, position, orientation, comfort, posture, minimum],
     }
-    return Stack(layouts[levels], limits=[JointPositionLimits(gain=0.5), JointVelocityLimits()])
+    return Stack(layouts[levels], limits=[JointPositionLimits(fraction=0.5), JointVelocityLimits()])
 
 
 def configurations(ticks: int) -> dict[str, Config]:
@@ -253,7 +253,7 @@ def arm_configurations(name: str, ticks: int) -> dict[str, Config]:
     arm = catalog.load(name)
     two_levels = Stack(
         [[JointLimitTask()], [FramePose(arm.ee)]],
-        limits=[JointPositionLimits(gain=0.5), JointVelocityLimits()],
+        limits=[JointPositionLimits(fraction=0.5), JointVelocityLimits()],
     )
     configs["levels-2"] = hqp_tick(arm.model, two_levels, trajectory)
     arm = catalog.load(name)

@@ -20,7 +20,7 @@ import pinocchio as pin
 
 from robots import baxter
 from taskctl.reference import Reference
-from taskctl.sim import CallbackSink
+from taskctl.sinks import CallbackSink
 from taskctl.teleop.session import Session
 from taskctl.teleop.tracker import ControllerTracker
 from taskctl.transition import DEFAULT_DURATION, Ramp

@@ -96,7 +96,7 @@ class HQP(Solver):
         names = list(dict.fromkeys(chain))  # (each once, in order)
         self._backends: list[list[Backend]] = [[make_backend(name) for name in names] for _ in stack.levels]
         self._layout: RowLayout | None = None
-        self._work: _Workspace | None = None  # (of the layout)
+        self._work: _CascadeBuffers | None = None  # (of the layout)
         self.levels_solved = 0
         """Levels solved since construction (every level of every solve that reached the cascade)."""
         self.qp_levels = 0
@@ -153,7 +153,7 @@ class HQP(Solver):
             report.status = Status.FAILED
         return Solution(qdot, Status.OK, self.name, reports, _elapsed_us(start), "; ".join(notes))
 
-    def _qp_level(self, layout: RowLayout, work: _Workspace, k: int, fix: bool) -> str | None:
+    def _qp_level(self, layout: RowLayout, work: _CascadeBuffers, k: int, fix: bool) -> str | None:
         """Solve level ``k`` (whose closed-form step was not optimal) by its QP, move the cascade's x to its
         optimum and fix what it determined (if ``fix``); its time is added to the level's. Returns what
         solved it ("" for the level's own backend, else a note), None when every backend failed.
@@ -190,7 +190,7 @@ class HQP(Solver):
         rows = _all_rows(levels, state, called)
         layout = self._layout = RowLayout(levels, rows, n)
         layout.fill(levels, rows)  # (a layout always takes the rows it was derived from)
-        self._work = _Workspace(layout, levels)
+        self._work = _CascadeBuffers(layout, levels)
         if not layout.valid():
             k = layout.invalid_level()
             for (task, _), given in zip(levels[k].tasks, rows[k], strict=True):
@@ -214,7 +214,7 @@ def _called_or_rows(called: Rows | None, task: Task, state: State) -> Rows:
     return task_rows(task, state) if called is None else called
 
 
-class _Workspace:
+class _CascadeBuffers:
     """The cascade's state for one row layout (see :mod:`taskctl.hqp_kernels`) and one QP buffer per level
     (a backend may keep what it was given until its next call)."""
 

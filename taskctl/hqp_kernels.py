@@ -1,7 +1,7 @@
 """The HQP cascade's numerics, compiled (numba): one level's closed-form step and what it fixes.
 
-The cascade's state lives in a :class:`Workspace` (one float and one int array, laid out once per row
-layout, so that a tick allocates nothing): the current solution ``x`` [rad/s], the box ``[lo, hi]``
+The cascade's state lives in the HQP's ``_CascadeBuffers`` (one float and one int array, laid out once per
+row layout, so that a tick allocates nothing): the current solution ``x`` [rad/s], the box ``[lo, hi]``
 (narrowed by fixed joint-space rows), the null-space basis ``Z`` (its first ``r`` columns; the identity
 while ``identity`` is set) of every fixed equality row, the fixed inequality rows ``G_lo ≤ G·x ≤ G_hi``
 (the first ``g`` rows), and the last level's normal equations ``H·dz = grad`` for the QP path.

@@ -18,15 +18,15 @@ from tasks._arrays import frozen, identity, zeros
 
 
 def approach_bounds(
-    q: np.ndarray, q_lo: np.ndarray, q_hi: np.ndarray, gain: float, dt: float, v_max: np.ndarray
+    q: np.ndarray, q_lo: np.ndarray, q_hi: np.ndarray, fraction: float, dt: float, v_max: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity bounds that close at most ``gain`` of the distance to ``[q_lo, q_hi]`` in one period.
+    """Velocity bounds that close at most ``fraction`` of the distance to ``[q_lo, q_hi]`` in one period.
 
-    ``gain·(q_lo − q)/dt ≤ qdot ≤ gain·(q_hi − q)/dt``, both sides clipped to ``[−v_max, v_max]``: inside the
-    interval they allow motion toward its edges, outside it they push back toward it [rad/s].
+    ``fraction·(q_lo − q)/dt ≤ qdot ≤ fraction·(q_hi − q)/dt``, both sides clipped to ``[−v_max, v_max]``:
+    inside the interval they allow motion toward its edges, outside it they push back toward it [rad/s].
     """
     q, v_max = np.asarray(q, dtype=float), np.asarray(v_max, dtype=float)
-    lower, upper = _approach(q, np.stack([q_lo, q_hi]).astype(float), gain / dt, v_max)
+    lower, upper = _approach(q, np.stack([q_lo, q_hi]).astype(float), fraction / dt, v_max)
     return lower, upper
 
 
@@ -71,36 +71,37 @@ class _Interval:
                 return cached
         return cls(model, margin)
 
-    def approach(self, q: np.ndarray, gain: float, dt: float) -> np.ndarray:
+    def approach(self, q: np.ndarray, fraction: float, dt: float) -> np.ndarray:
         """:func:`approach_bounds` of this interval at ``q``: rows ``[lower; upper]`` (2×n) [rad/s]."""
-        return _approach(q, self.bounds, gain / dt, self.source[2])
+        return _approach(q, self.bounds, fraction / dt, self.source[2])
 
 
-def _check_gain(gain: float) -> float:
-    if not 0.0 < gain <= 1.0:
-        raise ValueError(f"gain must be in (0, 1], got {gain}")
-    return float(gain)
+def _check_fraction(fraction: float) -> float:
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"fraction must be in (0, 1], got {fraction}")
+    return float(fraction)
 
 
 @dataclass(eq=False)
 class JointPositionLimits(Limit):
-    """Hard joint position limits as velocity bounds: ``gain·(q_min − q)/dt ≤ qdot ≤ gain·(q_max − q)/dt``.
+    """Hard joint position limits as velocity bounds:
+    ``fraction·(q_min − q)/dt ≤ qdot ≤ fraction·(q_max − q)/dt``.
 
     Attributes:
-        gain: fraction of the distance to a limit that may be closed in one control period, in (0, 1].
+        fraction: fraction of the distance to a limit that may be closed in one control period, in (0, 1].
     """
 
-    gain: float = 0.5
+    fraction: float = 0.5
     _interval: _Interval | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self.gain = _check_gain(self.gain)
+        self.fraction = _check_fraction(self.fraction)
 
     def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """Bounds on qdot [rad/s], within ``±v_max``."""
         self._interval = _Interval.of(state.model, 0.0, self._interval)
-        bounds = self._interval.approach(state.q, self.gain, state.dt)
+        bounds = self._interval.approach(state.q, self.fraction, state.dt)
         return bounds[0], bounds[1]
 
 
@@ -118,7 +119,7 @@ class JointVelocityLimits(Limit):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self.scale = _check_gain(self.scale)
+        self.scale = _check_fraction(self.scale)
 
     def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """``(−scale·v_max, scale·v_max)`` [rad/s], read-only (kept while the model and scale stay)."""
@@ -135,7 +136,7 @@ class JointLimitTask(Constraint):
 
     Rows: ``A = I``; ``lower``/``upper`` are the approach bounds (see :func:`approach_bounds`) of the
     safe interval ``[q_min + margin, q_max − margin]`` with their pushing side cut at 0: inside the interval
-    a joint may approach its edge (closing at most ``gain`` of the distance per period, up to ``v_max``);
+    a joint may approach its edge (closing at most ``fraction`` of the distance per period, up to ``v_max``);
     inside the band it may not move deeper, but is not pushed out either, so a lower level is never
     sacrificed just because it started in a band (e.g. Baxter's e1 at 0, 0.05 rad above its URDF limit).
     ``activation`` is the iCAT raised cosine of the band: 0 at its inner edge, 1 at (and beyond) the limit.
@@ -144,18 +145,18 @@ class JointLimitTask(Constraint):
 
     Attributes:
         margin: band width [rad]; must be below half of every joint's range.
-        gain: fraction of the distance to the safe interval closed per control period, in (0, 1].
+        fraction: fraction of the distance to the safe interval closed per control period, in (0, 1].
     """
 
     margin: float = 0.1
-    gain: float = 0.5
+    fraction: float = 0.5
     _interval: _Interval | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if not np.isfinite(self.margin) or self.margin <= 0:
             raise ValueError(f"margin must be positive, got {self.margin}")
-        self.gain = _check_gain(self.gain)
+        self.fraction = _check_fraction(self.fraction)
 
     def rows(self, state: State) -> Rows:
         """Inequality rows on qdot [rad/s] with their activations."""
@@ -189,4 +190,4 @@ class JointLimitTask(Constraint):
     def _approach(self, state: State) -> np.ndarray:
         """The approach bounds ``[lower; upper]`` (2×n) of the safe interval at ``state.q`` [rad/s]."""
         self._interval = _Interval.of(state.model, self.margin, self._interval)
-        return self._interval.approach(state.q, self.gain, state.dt)
+        return self._interval.approach(state.q, self.fraction, state.dt)

@@ -24,7 +24,7 @@ def standard_stack(
     posture_gain: float = 1.0,
     min_velocity_weight: float = 1e-2,
     margin: float = 0.1,
-    limit_gain: float = 0.5,
+    limit_fraction: float = 0.5,
     damping: float | Sequence[float] = 2e-5,
     singular_damping: float | Sequence[float] = 2e-4,
     singular_threshold: float = 0.02,
@@ -45,7 +45,7 @@ def standard_stack(
         q_posture: preferred configuration [rad].
         tracking_gain: CLIK gain [1/s]; posture_gain: posture rate [1/s].
         min_velocity_weight: weight of ``MinJointVelocity`` relative to ``Posture`` (weight 1).
-        margin: joint-limit band [rad]; limit_gain: fraction of a limit distance closed per period.
+        margin: joint-limit band [rad]; limit_fraction: fraction of a limit distance closed per period.
         damping: per-level damping (three values) or one for all levels [(rad/s)⁻²].
         singular_damping, singular_threshold: extra damping along the directions whose singular value is
             below the threshold (see :class:`taskctl.stack.Level`) [(rad/s)⁻²], [m/rad]. The defaults keep
@@ -68,11 +68,11 @@ def standard_stack(
             return value  # (one value for all levels; or a wrong count, which Stack reports)
         return [value[0], *[value[1]] * len(tracking_levels), value[2]]
 
-    safety: list[Task] = [JointLimitTask(margin=margin, gain=limit_gain)]
+    safety: list[Task] = [JointLimitTask(margin=margin, fraction=limit_fraction)]
     if collision or (collision is None and model.collision_model is not None):
         safety.append(SelfCollisionAvoidance(model))
     return Stack(
-        limits=[JointPositionLimits(gain=limit_gain), JointVelocityLimits()],
+        limits=[JointPositionLimits(fraction=limit_fraction), JointVelocityLimits()],
         levels=[
             safety,
             *tracking_levels,

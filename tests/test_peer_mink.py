@@ -4,7 +4,8 @@ Scaling (mink 1.3, ``mink/tasks/task.py`` and ``mink/solve_ik.py``): mink minimi
 ``½ Σ ‖cost ⊙ (J Δq + α e)‖² + ½ damping ‖Δq‖²``; dividing by dt² gives our level objective
 ``½ Σ weight ‖J qdot − b‖² + ½ λ ‖qdot‖²`` with ``weight = cost²``, ``λ = damping`` and ``b = −α e / dt``, so
 a FramePose gain K [1/s] is mink's ``gain = K·dt`` and likewise for the posture. ``ConfigurationLimit(gain)``
-is ``gain·(q_lim − q)`` on Δq, our ``JointPositionLimits(gain)``; ``VelocityLimit`` is ``±v_max·dt`` on Δq.
+is ``gain·(q_lim − q)`` on Δq, our ``JointPositionLimits(fraction)``; ``VelocityLimit`` is ``±v_max·dt``
+on Δq.
 mink's frame error is the SE(3) log of the target seen from the frame (and its Jacobian carries jlog),
 which equals our ``[p_ref − p; log(R_ref Rᵀ)]`` with the plain Jacobian at zero error: there the problems
 are identical (≤ 1e-6); near it jlog adds an O(‖e‖·‖qdot‖) coupling, so there we compare within that and
@@ -43,7 +44,7 @@ def solve_both(
     posture = Posture(q_pref, gain=POSTURE_GAIN)
     stack = Stack(
         [[(frame, FRAME_COST**2), (posture, POSTURE_COST**2)]],
-        limits=[JointPositionLimits(gain=LIMIT_GAIN), JointVelocityLimits()],
+        limits=[JointPositionLimits(fraction=LIMIT_GAIN), JointVelocityLimits()],
         damping=DAMPING,
     )
     model.update(q)

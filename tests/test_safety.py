@@ -24,7 +24,7 @@ def state(q: np.ndarray, model=ARM, dt: float = 0.01) -> State:
 
 def test_position_limit_bounds_never_exceed_the_speed_limits() -> None:
     q = ARM.q_max - 1e-3  # close to the upper limit: the upper bound is tiny, the lower one saturates
-    lower, upper = JointPositionLimits(gain=0.5).bounds(state(q))
+    lower, upper = JointPositionLimits(fraction=0.5).bounds(state(q))
     np.testing.assert_allclose(upper, 0.5 * 1e-3 / 0.01)
     np.testing.assert_allclose(lower, -ARM.v_max)
 
@@ -33,7 +33,7 @@ def test_position_limit_pushes_back_in_from_outside_within_v_max() -> None:
     q = ARM.neutral()
     q[0] = ARM.q_max[0] + 0.002  # slightly beyond the limit
     q[1] = ARM.q_min[1] - 1.0  # far beyond: the push is capped by v_max
-    lower, upper = JointPositionLimits(gain=1.0).bounds(state(q))
+    lower, upper = JointPositionLimits(fraction=1.0).bounds(state(q))
     assert upper[0] == pytest.approx(-0.2) and lower[0] == -ARM.v_max[0]
     assert lower[1] == ARM.v_max[1] and upper[1] == ARM.v_max[1]
 
@@ -66,9 +66,9 @@ def test_velocity_limits_scale() -> None:
 @pytest.mark.parametrize("bad", [0.0, -0.1, 1.5, np.nan])
 def test_gains_outside_zero_one_are_rejected(bad: float) -> None:
     with pytest.raises(ValueError):
-        JointPositionLimits(gain=bad)
+        JointPositionLimits(fraction=bad)
     with pytest.raises(ValueError):
-        JointLimitTask(gain=bad)
+        JointLimitTask(fraction=bad)
 
 
 def test_sofar_activation_values() -> None:
@@ -86,7 +86,7 @@ def test_sofar_activation_values() -> None:
 
 
 def test_joint_limit_task_rows_hold_the_band_and_refer_back_out_at_most_at_v_max() -> None:
-    task = JointLimitTask(margin=0.1, gain=0.5)
+    task = JointLimitTask(margin=0.1, fraction=0.5)
     q = ARM.neutral()
     q[0] = ARM.q_max[0] - 0.05  # in the upper band of s0
     q[3] = 1.0  # e1 well inside its range
@@ -115,7 +115,7 @@ def test_joint_limit_task_rejects_a_margin_wider_than_the_range() -> None:
 
 
 def test_joint_limit_task_fast_path_writes_the_bounds() -> None:
-    task = JointLimitTask(margin=0.1, gain=0.5)
+    task = JointLimitTask(margin=0.1, fraction=0.5)
     earlier = task.rows(state(ARM.neutral()))  # inside the safe interval
     q = ARM.neutral()
     q[0] = ARM.q_max[0] - 0.05  # in the band: a push back

@@ -25,7 +25,7 @@ from robots import baxter
 from taskctl.cli import numbers
 from taskctl.model import RobotModel
 from taskctl.reference import ReferenceSource
-from taskctl.sim import MujocoSim
+from taskctl.sinks import MujocoSim
 from taskctl.teleop import phone
 from taskctl.teleop.bimanual import Mirrored, PairSource, right_arm_source
 from taskctl.teleop.joint_log import JointLogWriter

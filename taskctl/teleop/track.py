@@ -18,7 +18,7 @@ from taskctl.cli import numbers
 from taskctl.controller import DEFAULT_INTEGRATION, INTEGRATIONS, Integration
 from taskctl.model import RobotModel
 from taskctl.reference import ReferenceSource
-from taskctl.sim import MujocoSim
+from taskctl.sinks import MujocoSim
 from taskctl.stack import Stack
 from taskctl.teleop.joint_log import JointLogWriter, read_joint_log
 from taskctl.teleop.loop import LoopStats, RateLoop

@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
-from taskctl.sim import MujocoSim
+from taskctl.sinks import MujocoSim
 from taskctl.teleop.joint_log import JointLogWriter
 from taskctl.teleop.loop import RateLoop
 from taskctl.teleop.phone.certs import ensure_certificate
