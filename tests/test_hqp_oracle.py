@@ -19,6 +19,7 @@ import piqp
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from hypothesis.internal.conjecture import providers
 
 from taskctl import Limit, Rows, Stack, State, Status, Task
 from taskctl.hqp import HQP
@@ -32,6 +33,22 @@ settings.register_profile(
     database=None,
     suppress_health_check=[HealthCheck.too_slow],
 )
+
+
+@pytest.fixture(scope="module", autouse=True)
+def examples_independent_of_loaded_modules():
+    """Hypothesis (≥ 6.131) now and then draws a constant found in the source of the local modules loaded
+    (``sys.modules``: taskctl, robots, tasks …), so the derandomized examples depended on what the process had
+    imported before: after ``tests/test_hqp.py`` (which imports ``robots.baxter``) they were others, and a few
+    of those failed. The local-constant pool is emptied here (a private hook: a missing one fails the setup)
+    and its cache cleared before and after, so that the examples are the same whatever ran before, under
+    xdist too. (The pool only fed the structure's integers, the seed and the weights, not the row values.)"""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(providers, "_get_local_constants", providers.Constants)
+        providers.CONSTANTS_CACHE.cache.clear()
+        yield
+    providers.CONSTANTS_CACHE.cache.clear()
+
 
 ROOM = 1e-9
 """How far [rad/s, row units] the oracle lets a higher level's fixed rows and the box move (the HQP's
