@@ -423,3 +423,71 @@ def test_singular_damping_acts_only_below_its_threshold(threshold: float, damped
         assert np.linalg.norm(with_damping) < 0.9 * np.linalg.norm(undamped)
     else:
         np.testing.assert_allclose(with_damping, undamped, rtol=1e-12, atol=1e-12)
+
+
+def test_clarabel_reaches_the_optimum_of_a_level_whose_hessian_spans_17_decades() -> None:
+    """Five equality rows (norms 0.02 to 310) on seven joints, zero damping, a box that excludes their
+    solution: native Clarabel (as the fallback of osqp and proxqp, which fail here) used to stop 8 % above
+    the optimum that daqp (active set) reaches; Hypothesis found it in tests/test_hqp_oracle.py."""
+    A = np.array(
+        [
+            [
+                0.6784317389876019,
+                0.0660197230610297,
+                -1.729244720442278,
+                0.720494237518437,
+                0.1563698122538702,
+                0.1965692183147003,
+                -0.01841554542372336,
+            ],
+            [
+                -0.012921319337886756,
+                0.002659878490886987,
+                -0.007490781728932494,
+                -0.004315846898169486,
+                -0.008177122430866152,
+                -1.905206795973438e-05,
+                0.006869842082846325,
+            ],
+            [
+                -113.82942041129539,
+                -200.52156485936726,
+                126.81730887632808,
+                -83.47169183963534,
+                11.297275816938065,
+                12.359620178272619,
+                141.08539107956886,
+            ],
+            [
+                0.007755201777641203,
+                -0.04038975114452093,
+                -0.01716400110337657,
+                -0.002208171262500376,
+                -0.0019036510881072705,
+                -0.010336766502296065,
+                0.029404784199643975,
+            ],
+            [
+                -0.3986000638638686,
+                0.3490148166709861,
+                -0.17527154031151712,
+                0.42290689093613154,
+                0.9490755396493233,
+                0.07435534875185063,
+                -0.6817630529549196,
+            ],
+        ]
+    )
+    b = np.array([-1.2964274574617982, -0.004363895983311366, -143.8410410338345, 0.019952107946880172,
+                  -0.14084754290018733])  # fmt: skip
+    half = np.array([2.1324031955318095, 0.3871642693008127, 2.789925007477493, 2.3061512591977027,
+                     0.6760641506219252, 1.171167005423967, 0.6674354524507422])  # fmt: skip
+    box = FixedBox(lower=-half, upper=half)
+    stack = Stack([[FixedRows(name="t", A=A, lower=b, upper=b)]], limits=[box], damping=0.0)
+    residuals = {}
+    for backend in ("daqp", "clarabel"):
+        solution = HQP(stack, backend, closed_form=False, fallback=None).solve(state_for(7))
+        assert solution.ok and not solution.message, solution.message
+        residuals[backend] = float(np.sum((A @ solution.qdot - b) ** 2))
+    assert residuals["daqp"] == pytest.approx(0.0023404027, rel=1e-6)  # (PIQP: 0.00234040277)
+    assert residuals["clarabel"] == pytest.approx(residuals["daqp"], rel=1e-6)

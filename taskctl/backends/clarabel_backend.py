@@ -24,6 +24,9 @@ class ClarabelBackend(Backend):
     far from met): a relative duality gap of 1e-8 then left residuals 1e-3 (relative) above the optimum.
     The gap is therefore asked to 1e-10 absolute and 1e-14 relative, and a solve that stalls short of that
     but within 1e-8 absolute (1e-12 relative; ``AlmostSolved``, at the ``reduced`` tolerances) is accepted.
+    Its static regularisation is 1e-12 (not 1e-8): a level whose Hessian has eigenvalues from 1e5 down to the
+    1e-12 damping floor (rows scaled by 1e2, fewer rows than joints, the box active) otherwise stalled
+    AlmostSolved 8 % above its optimum.
 
     Args:
         tol: Clarabel's absolute duality-gap tolerance (the relative one is ``1e-4·tol``).
@@ -45,6 +48,7 @@ class ClarabelBackend(Backend):
         settings = self.settings = clarabel.DefaultSettings()
         settings.verbose = False
         settings.presolve_enable = False  # (required for data updates; infinite sides are dropped here)
+        settings.static_regularization_constant = 1e-12
         settings.max_iter = max_iter
         settings.tol_gap_abs, settings.tol_gap_rel, settings.tol_feas = tol, 1e-4 * tol, feasibility_tol
         settings.reduced_tol_gap_abs = settings.reduced_tol_feas = reduced_tol
