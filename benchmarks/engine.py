@@ -230,6 +230,7 @@ def _init(ray: Any, address: str | None, num_cpus: int | None) -> None:
     else:
         ray.init(
             address="local",  # (a new instance, even where a cluster runs on this machine)
+            _node_ip_address="127.0.0.1",  # (its processes talk over loopback only)
             num_cpus=num_cpus or os.cpu_count(),
             include_dashboard=False,
             log_to_driver=False,

@@ -36,7 +36,13 @@ def pool_grid() -> Grid:
 @pytest.fixture(scope="module")
 def local_ray(pool_grid: Grid):
     ray.cloudpickle.register_pickle_by_value(sys.modules[die_once.__module__])  # a test module: by value
-    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ray.init(
+        address="local",
+        _node_ip_address="127.0.0.1",
+        num_cpus=2,
+        include_dashboard=False,
+        log_to_driver=False,
+    )
     yield
     ray.shutdown()
 
