@@ -10,6 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import qpsolvers
+from level_residuals import level_rows, residual
 from qpsolvers.warnings import SparseConversionWarning
 
 from robots import baxter
@@ -90,21 +91,6 @@ def random_problem(rng: np.random.Generator) -> tuple[Stack, int]:
     return Stack(levels, limits=[FixedBox(lower=-half, upper=half)], damping=DAMPING), n
 
 
-def weighted_rows(level, n: int):
-    A = np.vstack([t.A for t, _ in level.tasks])
-    lower = np.concatenate([t.lower for t, _ in level.tasks])
-    upper = np.concatenate([t.upper for t, _ in level.tasks])
-    weight = np.concatenate([np.full(len(t.lower), w) for t, w in level.tasks])
-    return A, lower, upper, weight
-
-
-def residual(A, lower, upper, weight, x) -> float:
-    """Σ weight · (distance of A·x to [lower, upper])²."""
-    Ax = A @ x
-    distance = np.maximum(lower - Ax, 0.0) + np.maximum(Ax - upper, 0.0)
-    return float(weight @ distance**2)
-
-
 ORACLE_FALLBACKS = [0]
 
 
@@ -130,7 +116,7 @@ def oracle(stack: Stack, n: int) -> list[float] | None:
     optima = []
     x_prev = np.zeros(n)
     for level in stack.levels:
-        A, lower, upper, weight = weighted_rows(level, n)
+        A, lower, upper, weight = level_rows(level, n)
         m = len(lower)
         # Variables (x, s): rows l ≤ A x + s ≤ u, objective ½ Σ w s² (+1e-10 ‖x‖² for a unique x).
         P = np.zeros((n + m, n + m))
@@ -179,7 +165,7 @@ def test_oracle_500_random_hierarchies() -> None:
             continue
         compared += 1
         for level, report, best in zip(stack.levels, solution.levels, optima, strict=True):
-            value = residual(*weighted_rows(level, n), x)
+            value = residual(*level_rows(level, n), x)
             assert report.residual == pytest.approx(value, abs=1e-9, rel=1e-9)
             assert value - best <= 1e-6 * max(1.0, best), (
                 f"level optimum {value} worse than the oracle's {best}"
@@ -299,7 +285,7 @@ def test_joint_space_top_level_matches_the_oracle() -> None:
         optima = oracle(stack, n)
         assert optima is not None
         for level, report, best in zip(stack.levels, closed.levels, optima, strict=True):
-            value = residual(*weighted_rows(level, n), closed.qdot)
+            value = residual(*level_rows(level, n), closed.qdot)
             assert report.residual == pytest.approx(value, abs=1e-9, rel=1e-9)
             assert value - best <= 1e-6 * max(1.0, best)
         assert closed.levels[0].residual == pytest.approx(qp.levels[0].residual, abs=1e-6)

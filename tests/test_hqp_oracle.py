@@ -20,6 +20,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.internal.conjecture import providers
+from level_residuals import level_rows, residual
 
 from taskctl import Limit, Rows, Stack, State, Status, Task
 from taskctl.hqp import HQP
@@ -134,22 +135,6 @@ def hierarchies(draw: st.DrawFn) -> tuple[Stack, int]:
     box = FixedBox(lower=centre - half, upper=centre + half)
     damping = draw(st.sampled_from([0.0, 1e-12, 1e-9]))
     return Stack(levels, limits=[box], damping=damping), n
-
-
-def level_rows(level, n: int) -> tuple[np.ndarray, ...]:
-    """``(A, lower, upper, weight)`` of a level's tasks stacked."""
-    A = np.vstack([task.A for task, _ in level.tasks])
-    lower = np.concatenate([task.lower for task, _ in level.tasks])
-    upper = np.concatenate([task.upper for task, _ in level.tasks])
-    weight = np.concatenate([np.full(len(task.lower), w) for task, w in level.tasks])
-    return A, lower, upper, weight
-
-
-def residual(A, lower, upper, weight, x) -> float:
-    """Σ weight · (distance of A·x to [lower, upper])²."""
-    Ax = A @ x
-    distance = np.maximum(lower - Ax, 0.0) + np.maximum(Ax - upper, 0.0)
-    return float(weight @ distance**2)
 
 
 def piqp_solve(P, c, A_eq, b_eq, G, g_lo, g_hi, x_lo, x_hi) -> np.ndarray | None:
