@@ -115,10 +115,13 @@ def test_one_operator_others_read_only(served: tuple) -> None:
             second = await http.ws_connect(_url(server, "/ws"))
             await second.send_json({"type": "imu", "s": [ROW]})
             await second.send_json({"type": "cmd", "cmd": "start"})
-            viewer = await _status(second)
+            # (a status pushed before the server read both messages would not count them yet)
+            viewer = await _status(second, lambda status: sum(status["drops"].values()) >= 2)
             await first.send_json({"type": "imu", "s": [ROW]})
             await first.send_json({"type": "cmd", "cmd": "start"})
-            operator = await _status(first)
+            operator = await _status(
+                first, lambda status: status["role"] == "operator" and link.received >= 1
+            )
             await first.close()
             third = await http.ws_connect(_url(server, "/ws"))  # the operator left: a new one may take over
             taken = await _status(third)
