@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import qpsolvers
-from level_residuals import level_rows, residual
+from hqp_cases import FixedRows, level_rows, residual
 from qpsolvers.warnings import SparseConversionWarning
 
 from robots import baxter
@@ -22,18 +22,6 @@ from tasks import FramePose, standard_stack
 
 # The oracle reports its non-optimal Clarabel terminations itself (see solve_tightly).
 pytestmark = pytest.mark.filterwarnings("ignore:Clarabel.rs terminated:UserWarning")
-
-
-@dataclass
-class FixedRows(Task):
-    """A task returning constant rows."""
-
-    A: np.ndarray = None
-    lower: np.ndarray = None
-    upper: np.ndarray = None
-
-    def rows(self, state: State) -> Rows:
-        return Rows(self.A, self.lower, self.upper, np.ones(len(self.lower)), self.lower)
 
 
 @dataclass

@@ -17,12 +17,12 @@ from types import SimpleNamespace
 import numpy as np
 import piqp
 import pytest
+from hqp_cases import FixedRows, level_rows, residual
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.internal.conjecture import providers
-from level_residuals import level_rows, residual
 
-from taskctl import Limit, Rows, Stack, State, Status, Task
+from taskctl import Limit, Stack, State, Status
 from taskctl.hqp import HQP
 
 # The same 250 examples a backend at every run (no example database: a run replays nothing of another run).
@@ -54,18 +54,6 @@ def examples_independent_of_loaded_modules():
 ROOM = 1e-9
 """How far [rad/s, row units] the oracle lets a higher level's fixed rows and the box move (the HQP's
 tolerance): a higher level may pin x to a vertex of the box, where an interior-point method needs room."""
-
-
-@dataclass(eq=False)
-class FixedRows(Task):
-    """A task returning constant rows (``lower is upper`` for an equality task)."""
-
-    A: np.ndarray = None
-    lower: np.ndarray = None
-    upper: np.ndarray = None
-
-    def rows(self, state: State) -> Rows:
-        return Rows(self.A, self.lower, self.upper, np.ones(len(self.lower)), self.lower)
 
 
 @dataclass(eq=False)

@@ -1,8 +1,25 @@
-"""Shared by the HQP tests: a level's rows stacked, and the weighted residual of a point on them."""
+"""Shared by the HQP tests: a task of constant rows, a level's rows stacked, and the weighted residual of a
+point on them."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
+from taskctl import Rows, State, Task
+
+
+@dataclass(eq=False)
+class FixedRows(Task):
+    """A task returning constant rows (``lower is upper`` for an equality task)."""
+
+    A: np.ndarray = None
+    lower: np.ndarray = None
+    upper: np.ndarray = None
+
+    def rows(self, state: State) -> Rows:
+        return Rows(self.A, self.lower, self.upper, np.ones(len(self.lower)), self.lower)
 
 
 def level_rows(level, n: int) -> tuple[np.ndarray, ...]:
