@@ -194,8 +194,8 @@ def test_the_recorded_imu_csv_replays_to_the_logged_references(rig: PhoneRig) ->
 
 @pytest.mark.xfail(
     strict=False,
-    reason="known flaky in the full suite (issue 12 stays open for it): alone it passes; beside another xdist "
-    "worker the page stops streaming before the injected poses (no held sample reaches the session)",
+    reason="known flaky in the full suite (issue 12 stays open for it): alone it passes; beside another "
+    "xdist worker the page stops streaming before the injected poses (no held sample reaches the session)",
 )
 def test_webxr_poses_injected_in_the_page_move_the_robot(rig: PhoneRig, phone: EmulatedPhone) -> None:
     time.sleep(1.5)  # the arm settles from the previous test
