@@ -192,23 +192,19 @@ def test_the_recorded_imu_csv_replays_to_the_logged_references(rig: PhoneRig) ->
         assert distance.min() < 1e-7
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="known flaky in the full suite (issue 12 stays open for it): alone it passes; beside another "
-    "xdist worker the page stops streaming before the injected poses (no held sample reaches the session)",
-)
 def test_webxr_poses_injected_in_the_page_move_the_robot(rig: PhoneRig, phone: EmulatedPhone) -> None:
     time.sleep(1.5)  # the arm settles from the previous test
     since = time.monotonic()
     before = _ee(rig.probe.q_at(since - 0.5)[-1])
     ref_before = read_joint_log(rig.log_path).ref_pos[-1]
     phone.hold(True)
-    phone.script(
-        "const t0 = performance.now();"
-        "for (let k = 0; k <= 50; k++) {"  # 5 cm up (WebXR +y) in 50 frames
-        "  const up = {x: 0, y: 1.2 + 0.001 * k, z: 0};"
-        "  taskctlPhone.injectXrPose(t0 + 10 * k, up, {x: 0, y: 0, z: 0, w: 1});"
-        "}"
+    phone.script(  # 5 cm up (WebXR +y) in 50 frames of 10 ms, each stamped when it is made, as rAF does
+        "let k = 0;"
+        "const frame = () => {"
+        "  taskctlPhone.injectXrPose(performance.now(), {x: 0, y: 1.2 + 0.001 * k, z: 0}, {x: 0, y: 0, z: 0, w: 1});"
+        "  if (++k <= 50) setTimeout(frame, 10);"
+        "};"
+        "frame();"
     )
     time.sleep(1.5)
     phone.hold(False)

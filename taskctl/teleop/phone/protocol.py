@@ -30,7 +30,7 @@ import numpy as np
 from estimators import ImuSample
 
 MAX_MESSAGE_BYTES = 64 * 1024
-MAX_ROWS = 256  # rows per message (a 20 ms batch holds 1–10)
+MAX_ROWS = 256  # rows per message (a 15 ms batch holds 1–10)
 COMMANDS = {"start": "start", "pause": "pause", "stop": "stop", "calibrate": "calibration"}
 
 # Rejection reasons (counted per client and in total).
