@@ -201,7 +201,8 @@ def test_webxr_poses_injected_in_the_page_move_the_robot(rig: PhoneRig, phone: E
     phone.script(  # 5 cm up (WebXR +y) in 50 frames of 10 ms, each stamped when it is made, as rAF does
         "let k = 0;"
         "const frame = () => {"
-        "  taskctlPhone.injectXrPose(performance.now(), {x: 0, y: 1.2 + 0.001 * k, z: 0}, {x: 0, y: 0, z: 0, w: 1});"
+        "  const up = {x: 0, y: 1.2 + 0.001 * k, z: 0};"
+        "  taskctlPhone.injectXrPose(performance.now(), up, {x: 0, y: 0, z: 0, w: 1});"
         "  if (++k <= 50) setTimeout(frame, 10);"
         "};"
         "frame();"
