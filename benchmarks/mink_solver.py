@@ -164,7 +164,7 @@ class MinkSolver(Solver):
         elif isinstance(task, Posture):
             self._posture = (task, mink.PostureTask(mj_model, cost=posture_cost * np.sqrt(weight)))
         elif isinstance(task, SelfCollisionAvoidance):
-            self._collisions.append((task, _collision_limit(task, mj_model)))
+            self._collisions.append((task, collision_limit(task, mj_model)))
         elif not isinstance(task, MinJointVelocity | JointLimitTask):
             raise TypeError(
                 f"no mink equivalent of task {task.name} ({type(task).__name__}) at level {level}"
@@ -206,8 +206,7 @@ class MinkSolver(Solver):
         )
         self._frame.set_target(mink.SE3.from_matrix(ahead.homogeneous))
         for collision, limit in self._collisions:
-            rate = collision.approach_speed / (collision.influence_distance - collision.security_distance)
-            limit.gain = min(1.0, rate * state.dt**2)  # (see the module docstring)
+            limit.gain = collision_gain(collision, state.dt)
         if self._posture is not None:
             posture, mink_posture = self._posture
             mink_posture.gain = min(1.0, posture.gain * state.dt)
@@ -223,7 +222,14 @@ def _mink_limit(limit: Limit, model: RobotModel, mj_model: mujoco.MjModel) -> mi
     raise TypeError(f"no mink equivalent of limit {limit.name} ({type(limit).__name__})")
 
 
-def _collision_limit(task: SelfCollisionAvoidance, mj_model: mujoco.MjModel) -> mink.CollisionAvoidanceLimit:
+def collision_gain(task: SelfCollisionAvoidance, dt: float) -> float:
+    """The gain of mink's ``CollisionAvoidanceLimit`` that makes it the task's velocity damper for the period
+    ``dt`` [s] (see the module docstring)."""
+    rate = task.approach_speed / (task.influence_distance - task.security_distance)
+    return min(1.0, rate * dt**2)
+
+
+def collision_limit(task: SelfCollisionAvoidance, mj_model: mujoco.MjModel) -> mink.CollisionAvoidanceLimit:
     """mink's limit on the task's pairs: each Pinocchio MJCF geometry ``<body>Geom_<k>`` is the k-th geom of
     that body in MuJoCo (the gain is set per tick, see ``_set_targets``)."""
 

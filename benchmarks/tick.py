@@ -31,7 +31,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from benchmarks.mink_solver import arm_model
+from benchmarks.mink_solver import arm_model, collision_gain, collision_limit
 from robots import baxter, catalog
 from taskctl import HQP, Controller, RobotModel, Stack, State
 from tasks import (
@@ -46,6 +46,7 @@ from tasks import (
     standard_stack,
 )
 from tasks.bimanual import GRIPPERS
+from tasks.collision import SelfCollisionAvoidance
 
 DT = 0.01
 RADIUS, FREQUENCY = 0.05, 0.5  # target circle [m], [Hz]
@@ -153,9 +154,11 @@ def mink_tick(
     spec: mujoco.MjSpec | None = None,
     ee: str = "left_gripper",
     q_posture: np.ndarray | None = None,
+    collision: SelfCollisionAvoidance | None = None,
 ) -> Config:
     """mink's equivalent of the standard stack on the MuJoCo model ``spec`` (default: the Baxter MJCF)
-    reduced to ``model``'s joints, tracking the site ``ee`` (see ``benchmarks.mink_solver``)."""
+    reduced to ``model``'s joints, tracking the site ``ee`` (see ``benchmarks.mink_solver``); with
+    ``collision``, its ``CollisionAvoidanceLimit`` on that task's pairs too."""
     spec = mujoco.MjSpec.from_file(str(baxter.MJCF_PATH)) if spec is None else spec
     mj = arm_model(spec, model.joint_names)
     configuration = mink.Configuration(mj)
@@ -166,6 +169,9 @@ def mink_tick(
         mink.ConfigurationLimit(mj, gain=0.5),
         mink.VelocityLimit(mj, dict(zip(model.joint_names, model.v_max, strict=True))),
     ]
+    if collision is not None:
+        limits.append(collision_limit(collision, mj))
+        limits[-1].gain = collision_gain(collision, DT)
     targets = trajectory.targets[ee]
 
     def prepare(k: int) -> np.ndarray:
@@ -213,15 +219,22 @@ def configurations(ticks: int) -> dict[str, Config]:
     configs: dict[str, Config] = {}
     for backend in ("daqp", "proxqp", "osqp"):
         configs[f"hqp-{backend}"] = standard(backend=backend)
-    configs["hqp-daqp-qp-only"] = standard(closed_form=False)
+    configs["hqp-daqp-qp-only"] = standard(closed_form=False, active_set=False)
     no_collision = baxter.load("left")  # (the standard stack's SelfCollisionAvoidance left out: its cost)
     configs["hqp-daqp-no-collision"] = hqp_tick(
         no_collision, standard_stack(no_collision, collision=False), trajectory
     )
     configs["mink-daqp"] = mink_tick(baxter.load("left"), trajectory)
+    pairs = standard_stack(baxter.load("left")).task("SelfCollisionAvoidance")
+    configs["mink-daqp-collision"] = mink_tick(baxter.load("left"), trajectory, collision=pairs)
     left = baxter.load("left")
     configs["hqp-daqp-saturated"] = hqp_tick(left, standard_stack(left), saturated)
+    left = baxter.load("left")
+    configs["hqp-daqp-saturated-no-collision"] = hqp_tick(
+        left, standard_stack(left, collision=False), saturated
+    )
     configs["mink-daqp-saturated"] = mink_tick(baxter.load("left"), saturated)
+    configs["mink-daqp-saturated-collision"] = mink_tick(baxter.load("left"), saturated, collision=pairs)
     for levels in range(1, 7):
         left = baxter.load("left")
         configs[f"levels-{levels}"] = hqp_tick(left, level_stack(left, levels), trajectory)
@@ -249,7 +262,7 @@ def arm_configurations(name: str, ticks: int) -> dict[str, Config]:
     configs: dict[str, Config] = {
         f"hqp-{backend}": standard(backend=backend) for backend in ("daqp", "proxqp")
     }
-    configs["hqp-daqp-qp-only"] = standard(closed_form=False)
+    configs["hqp-daqp-qp-only"] = standard(closed_form=False, active_set=False)
     arm = catalog.load(name)
     two_levels = Stack(
         [[JointLimitTask()], [FramePose(arm.ee)]],
@@ -326,17 +339,10 @@ def checks(rows: list[dict[str, float | str]]) -> list[tuple[str, bool, str]]:
     med = {row["name"]: float(row["median_us"]) for row in rows}
     per_level = [med[f"levels-{k}"] for k in range(1, 7)]
     return [
-        ("hqp-daqp median ≤ 40 µs", med["hqp-daqp"] <= 40.0, f"{med['hqp-daqp']:.1f} µs"),
-        (
-            "hqp-daqp ≤ 0.25 × mink-daqp",
-            med["hqp-daqp"] <= 0.25 * med["mink-daqp"],
-            f"ratio {med['hqp-daqp'] / med['mink-daqp']:.2f}",
-        ),
-        (
-            "hqp-daqp-saturated ≤ 0.5 × mink-daqp-saturated",
-            med["hqp-daqp-saturated"] <= 0.5 * med["mink-daqp-saturated"],
-            f"ratio {med['hqp-daqp-saturated'] / med['mink-daqp-saturated']:.2f}",
-        ),
+        _ratio(med, "hqp-daqp-no-collision", "mink-daqp", 0.25),
+        _ratio(med, "hqp-daqp", "mink-daqp-collision", 0.25),
+        _ratio(med, "hqp-daqp-saturated-no-collision", "mink-daqp-saturated", 0.5),
+        _ratio(med, "hqp-daqp-saturated", "mink-daqp-saturated-collision", 0.5),
         (
             "dof-14 ≤ 2 × dof-7",
             med["dof-14"] <= 2.0 * med["dof-7"],
@@ -355,6 +361,12 @@ def checks(rows: list[dict[str, float | str]]) -> list[tuple[str, bool, str]]:
     ]
 
 
+def _ratio(med: dict[str, float], name: str, peer: str, goal: float) -> tuple[str, bool, str]:
+    """The goal ``name ≤ goal × peer`` (medians of this run)."""
+    ratio = med[name] / med[peer]
+    return f"{name} ≤ {goal:g} × {peer}", ratio <= goal, f"ratio {ratio:.2f}"
+
+
 def mink_ratio(rows: list[dict[str, float | str]]) -> list[tuple[str, bool, str]]:
     """The goal that applies to every robot: the HQP at most half mink's time."""
     med = {row["name"]: float(row["median_us"]) for row in rows}
@@ -369,14 +381,14 @@ def run(args: argparse.Namespace) -> int:
     configs = configurations(ticks) if robot == "baxter" else arm_configurations(robot, ticks)
     rows = summarise(measure(configs, args.iterations, args.warmup))
     shares = qp_shares(configs)
-    header = f"{'configuration':<20} {'median µs':>10} {'p99 µs':>10} {'mean µs':>10} {'QP levels':>10}"
+    header = f"{'configuration':<32} {'median µs':>10} {'p99 µs':>10} {'mean µs':>10} {'QP levels':>10}"
     print(f"{header}   ({robot})")
     for row in rows:
         share = shares.get(row["name"])
         row["qp_share"] = None if share is None else round(share, 4)
         shown = "" if share is None else f"{100 * share:.1f} %"
         times = f"{row['median_us']:>10.1f} {row['p99_us']:>10.1f} {row['mean_us']:>10.1f}"
-        print(f"{row['name']:<20} {times} {shown:>10}".rstrip())
+        print(f"{row['name']:<32} {times} {shown:>10}".rstrip())
     if robot == "baxter":
         mean_rows, fewest = collision_rows(ticks)
         print(

@@ -15,13 +15,15 @@ limits' box and to what the higher levels fixed:
 
 So a lower level never worsens a higher level's optimum (up to the solver tolerance). A level is solved in
 closed form (Cholesky solve of its normal equations) when that optimum satisfies its inequality rows, the
-fixed inequalities and the box; otherwise by the level's QP backend, whose workspace is kept across ticks.
+fixed inequalities and the box; otherwise as a QP: by a compiled dual active-set method
+(:mod:`taskctl.hqp_active_set`) inside the cascade, or, where that method declines (ill-conditioned levels),
+by the level's QP backend, whose workspace is kept across ticks.
 Levels with zero damping get a 1e-12 floor so that the normal equations stay positive definite.
 
 Per tick, the tasks' rows are copied into buffers laid out at the first solve (:mod:`taskctl.hqp_rows`), so
 the rows a task returns need only be valid until its next ``rows`` call. The closed-form numerics are
 compiled (:mod:`taskctl.hqp_kernels`), and so is the building of a level's QP (into a buffer kept per
-level); only the backend's call is made from here.
+level); only a backend's call is made from here.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from taskctl import hqp_active_set
 from taskctl import hqp_kernels as kernels
 from taskctl.backends import Backend, make_backend
 from taskctl.hqp_rows import RowLayout
@@ -62,7 +65,8 @@ class HQP(Solver):
         rank_tolerance: when fixing equality rows, directions whose QR pivot (column-pivoted, of the rows
             in the null space; of the order of a singular value) is below this fraction of the largest pivot
             (or of 1) count as free.
-        closed_form: take the closed-form step whenever it is optimal (False: always call the backend).
+        closed_form: take the closed-form step whenever it is optimal (False: every level is solved as a QP).
+        active_set: solve a level's QP by the compiled active-set method first (False: by the backends only).
         fallback: backend tried when a level's backend fails (degenerate or badly conditioned levels), or
             None. Its use is reported in ``Solution.message``. The default, native ``clarabel`` (interior
             point, robust), costs ≈ 60-90 µs a level, ``qpsolvers:clarabel`` ≈ 0.6-0.9 ms. After it (with
@@ -84,6 +88,7 @@ class HQP(Solver):
         tolerance: float = 1e-9,
         rank_tolerance: float = 1e-9,
         closed_form: bool = True,
+        active_set: bool = True,
         fallback: str | None = "clarabel",
     ) -> None:
         super().__init__(stack)
@@ -92,6 +97,7 @@ class HQP(Solver):
         self.tolerance = tolerance
         self.rank_tolerance = rank_tolerance
         self.closed_form = closed_form
+        self.active_set = active_set
         chain = [backend] if fallback is None else [backend, fallback, *_LAST_RESORTS]
         names = list(dict.fromkeys(chain))  # (each once, in order)
         self._backends: list[list[Backend]] = [[make_backend(name) for name in names] for _ in stack.levels]
@@ -101,6 +107,8 @@ class HQP(Solver):
         """Levels solved since construction (every level of every solve that reached the cascade)."""
         self.qp_levels = 0
         """Of those, the levels that went through their QP (their closed form was not optimal)."""
+        self.backend_levels = 0
+        """Of those, the levels whose QP went to a backend (the compiled active-set method declined)."""
 
     def reset(self) -> None:
         """Drop every level's backend workspace (warm start)."""
@@ -123,15 +131,17 @@ class HQP(Solver):
         work = self._work
         qdot, times = np.empty(n), work.times
         count, first, unsolved = len(layout.levels), 0, None
+        backend_levels = self.backend_levels
         notes = []
         while True:
             k, clamp = kernels.run(
                 layout.buffer, layout.weights, layout.table, work.settings, first, box_lo, box_hi,
-                self.closed_form, self.tolerance, self.rank_tolerance, work.floats, work.ints, times, qdot,
+                self.closed_form, self.active_set, self.tolerance, self.rank_tolerance, work.floats,
+                work.ints, work.qps, work.qp_floats, work.qp_ints, times, qdot,
             )  # fmt: skip
             if k < 0:
                 break
-            self.qp_levels += 1
+            self.backend_levels += 1
             used = self._qp_level(layout, work, k, k < count - 1)
             if used is None:
                 tried = ", ".join(b.name for b in self._backends[k])
@@ -145,6 +155,7 @@ class HQP(Solver):
         if k == kernels.BAD_BOX:
             return Solution.failed(n, self.name, "the hard limits gave NaN bounds", _elapsed_us(start))
         self.levels_solved += count
+        self.qp_levels += self.backend_levels - backend_levels + int(work.ints[kernels.ACTIVE_SET_LEVELS])
         if not clamp <= _BOX_SLACK:
             message = "no finite solution within the hard limits"
             return Solution.failed(n, self.name, message, _elapsed_us(start))
@@ -230,8 +241,11 @@ class _CascadeBuffers:
         ).reshape(len(levels), kernels.SETTINGS)
         self.times = np.zeros(len(levels))
         """Each level's time of the last solve [µs]."""
-        size = kernels.qp_size(layout.n, layout.n_in, most_in)
-        self.qps = [np.zeros(size) for _ in table]
+        self.qps = np.zeros((len(table), kernels.qp_size(layout.n, layout.n_in, most_in)))
+        """One QP buffer per level (a backend may keep what it was given until its next call)."""
+        floats, ints = hqp_active_set.workspace_size(layout.n + most_in)
+        self.qp_floats = np.zeros(floats + layout.n + most_in)
+        self.qp_ints = np.zeros(ints, dtype=np.int64)
         self._problems: list[tuple[tuple[int, int], tuple[np.ndarray, ...]] | None] = [None] * len(table)
 
     def qp_level(self, layout: RowLayout, k: int, backend: Backend, tol: float) -> bool:

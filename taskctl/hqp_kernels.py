@@ -18,6 +18,8 @@ import time
 import numpy as np
 from numba import njit, types
 
+from taskctl import hqp_active_set
+
 SOLVED = 0
 """The level's closed-form step was taken (or there was nothing left to move) and fixed."""
 NEEDS_QP = 1
@@ -28,7 +30,8 @@ NEEDS_QP = 1
 # the identity).
 N_JOINTS, N_EQUALITY, N_INEQUALITY, LEVEL_EQUALITY, LEVEL_INEQUALITY, FREE, FIXED, IDENTITY = range(8)
 CLOCK = 8  # two slots: the clock's timespec (seconds, nanoseconds)
-INT_SIZE = 10
+ACTIVE_SET_LEVELS = 10  # the levels of this cascade whose QP the compiled active-set method solved
+INT_SIZE = 11
 
 # Settings of a level, one row each: damping λ², singular damping λ_s², singular threshold ε.
 DAMPING, SINGULAR_DAMPING, SINGULAR_THRESHOLD = range(3)
@@ -123,20 +126,30 @@ def run(
     box_lo: np.ndarray,
     box_hi: np.ndarray,
     closed_form: bool,
+    active_set: bool,
     tol: float,
     rank_tol: float,
     ws: np.ndarray,
     wi: np.ndarray,
+    qps: np.ndarray,
+    qp_ws: np.ndarray,
+    qp_wi: np.ndarray,
     times: np.ndarray,
     qdot: np.ndarray,
 ) -> tuple:
     """Run the cascade from level ``first`` (from the box when 0): each level by its closed-form step, and
-    fixed, until one needs its QP. Returns ``(k, 0.0)`` for that level k (its normal equations left in the
-    workspace, see :func:`solve_level`); once every level is solved, ``(DONE, clamp)`` with ``qdot`` = x
-    clamped into the box and the largest clamp [rad/s] (inf when x is not finite); ``(BAD_BOX, 0.0)`` for a
-    box with a NaN bound or crossed bounds. ``times[k]`` gets each level's time [µs] (NaN without a clock)."""
-    if first == 0 and not _begin(ws, wi, box_lo, box_hi):
-        return BAD_BOX, 0.0
+    fixed; a level whose step is not optimal by its QP (in ``qps[k]``, see :func:`qp_problem`) solved by the
+    compiled active-set method (:mod:`taskctl.hqp_active_set`) if ``active_set``, until one that method
+    declines. Returns ``(k, 0.0)`` for that level k (its normal equations left in the workspace, see
+    :func:`solve_level`); once every level is solved, ``(DONE, clamp)`` with ``qdot`` = x clamped into the
+    box and the largest clamp [rad/s] (inf when x is not finite); ``(BAD_BOX, 0.0)`` for a box with a NaN
+    bound or crossed bounds. ``times[k]`` gets each level's time [µs] (NaN without a clock); ``qp_ws`` and
+    ``qp_wi`` are the active-set method's scratch (``hqp_active_set.workspace_size`` of the most QP
+    variables, and as many floats more for its solution)."""
+    if first == 0:
+        if not _begin(ws, wi, box_lo, box_hi):
+            return BAD_BOX, 0.0
+        wi[ACTIVE_SET_LEVELS] = 0
     count = table.shape[0]
     for k in range(first, count):
         start = _now_us(wi)
@@ -146,10 +159,42 @@ def run(
         status = solve_level(
             rows, weights, table, k, level[DAMPING], singular, closed_form, fix, tol, rank_tol, ws, wi
         )
-        times[k] = _now_us(wi) - start
         if status == NEEDS_QP:
-            return k, 0.0
+            if not (active_set and _active_set_level(rows, weights, table, k, fix, tol, rank_tol, ws, wi,
+                                                     qps[k], qp_ws, qp_wi)):  # fmt: skip
+                times[k] = _now_us(wi) - start
+                return k, 0.0
+            wi[ACTIVE_SET_LEVELS] += 1
+        times[k] = _now_us(wi) - start
     return DONE, finish(ws, wi, box_lo, box_hi, qdot)
+
+
+@njit(cache=True)
+def _active_set_level(
+    rows: np.ndarray,
+    weights: np.ndarray,
+    table: np.ndarray,
+    k: int,
+    fix: bool,
+    tol: float,
+    rank_tol: float,
+    ws: np.ndarray,
+    wi: np.ndarray,
+    qp: np.ndarray,
+    qp_ws: np.ndarray,
+    qp_wi: np.ndarray,
+) -> bool:
+    """Solve level ``k``'s QP by the compiled active-set method, move x to its optimum and fix the level
+    (if ``fix``); False (nothing changed) when the method declines."""
+    nv, nc = qp_problem(rows, weights, table, k, tol, ws, wi, qp)
+    H, g, A, lower, upper, var_lo, var_hi = qp_views(qp, nv, nc, wi)
+    y = qp_ws[qp_ws.shape[0] - nv :]
+    if not hqp_active_set.solve(H, g, A, lower, upper, var_lo, var_hi, y, qp_ws, qp_wi):
+        return False
+    qp_step(ws, wi, y)
+    if fix:
+        fix_level(rows, weights, table, k, rank_tol, ws, wi)
+    return True
 
 
 @njit(cache=True)

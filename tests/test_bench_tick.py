@@ -14,7 +14,8 @@ from robots import baxter
 from taskctl.cli import main
 
 NAMES = {"hqp-daqp", "hqp-daqp-no-collision", "hqp-proxqp", "hqp-osqp", "mink-daqp", "dof-7", "dof-14"}
-NAMES |= {"hqp-daqp-saturated", "mink-daqp-saturated", "bimanual-collision"} | {
+NAMES |= {"hqp-daqp-saturated", "mink-daqp-saturated", "bimanual-collision", "mink-daqp-collision"}
+NAMES |= {"hqp-daqp-saturated-no-collision", "mink-daqp-saturated-collision"} | {
     f"levels-{k}" for k in range(1, 7)
 }
 
@@ -27,7 +28,7 @@ def test_short_run_writes_every_configuration(tmp_path: Path, capsys: pytest.Cap
     assert set(rows) >= NAMES
     for row in rows.values():
         assert 0 < row["median_us"] <= row["p99_us"]
-    assert len(payload["goals"]) == 6
+    assert len(payload["goals"]) == 7
     assert 0.0 <= rows["hqp-daqp"]["qp_share"] <= 1.0 and rows["mink-daqp"]["qp_share"] is None
     printed = capsys.readouterr().out
     assert "hqp-daqp" in printed and "mink-daqp" in printed
@@ -53,17 +54,25 @@ def test_recorded_trajectory_follows_the_circle() -> None:
 
 
 def test_goal_checks() -> None:
-    medians = {"hqp-daqp": 20.0, "mink-daqp": 90.0, "dof-7": 30.0, "dof-14": 50.0, "bimanual-collision": 59.0}
-    medians |= {"hqp-daqp-saturated": 40.0, "mink-daqp-saturated": 100.0}
+    medians = {
+        "hqp-daqp": 20.0,
+        "mink-daqp-collision": 90.0,
+        "hqp-daqp-no-collision": 10.0,
+        "mink-daqp": 50.0,
+    }
+    medians |= {"hqp-daqp-saturated": 40.0, "mink-daqp-saturated-collision": 100.0}
+    medians |= {"hqp-daqp-saturated-no-collision": 30.0, "mink-daqp-saturated": 70.0}
+    medians |= {"dof-7": 30.0, "dof-14": 50.0, "bimanual-collision": 59.0}
     medians |= {f"levels-{k}": 10.0 * k for k in range(1, 7)}
     rows = [{"name": name, "median_us": value} for name, value in medians.items()]
     assert all(ok for _, ok, _ in tick.checks(rows))
-    rows[0]["median_us"] = 60.0
-    assert [ok for _, ok, _ in tick.checks(rows)][:3] == [False, False, True]
-    next(row for row in rows if row["name"] == "mink-daqp-saturated")["median_us"] = 70.0  # 40 > 0.5 × 70
+    by_name = {row["name"]: row for row in rows}
+    by_name["hqp-daqp"]["median_us"] = 60.0  # > 0.25 × 90 (collision on both sides)
+    assert [ok for _, ok, _ in tick.checks(rows)][:4] == [True, False, True, True]
+    by_name["mink-daqp-saturated"]["median_us"] = 50.0  # 30 > 0.5 × 50 (no collision on either side)
     assert not tick.checks(rows)[2][1]
-    next(row for row in rows if row["name"] == "bimanual-collision")["median_us"] = 61.0  # > 2 × 30
-    assert not tick.checks(rows)[4][1]
+    by_name["bimanual-collision"]["median_us"] = 61.0  # > 2 × 30
+    assert not tick.checks(rows)[5][1]
 
 
 def test_arguments() -> None:

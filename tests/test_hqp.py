@@ -163,7 +163,7 @@ def test_oracle_500_random_hierarchies() -> None:
 
 
 def test_a_failing_backend_falls_back_and_says_so() -> None:
-    hqp = HQP(two_level_conflict(), closed_form=False)
+    hqp = HQP(two_level_conflict(), closed_form=False, active_set=False)
     hqp._backends[1][0] = BrokenBackend()
     solution = hqp.solve(state_for(3))
     assert solution.ok and "level 1: broken failed, solved by clarabel" in solution.message
@@ -235,7 +235,7 @@ class BrokenBackend(Backend):
 
 
 def test_a_level_whose_backends_all_fail_keeps_the_optimum_of_the_levels_above() -> None:
-    hqp = HQP(two_level_conflict(), closed_form=False, fallback=None)
+    hqp = HQP(two_level_conflict(), closed_form=False, active_set=False, fallback=None)
     hqp._backends[1] = [BrokenBackend()]
     solution = hqp.solve(state_for(3))
     assert solution.ok and "level 1: backend(s) broken failed" in solution.message
@@ -268,7 +268,7 @@ def test_joint_space_top_level_matches_the_oracle() -> None:
         box = rng.uniform(0.5, 3.0, size=n)
         stack = Stack([[(top, 2.0)], [below]], limits=[FixedBox(lower=-box, upper=box)], damping=DAMPING)
         closed = HQP(stack).solve(state_for(n))
-        qp = HQP(stack, closed_form=False).solve(state_for(n))
+        qp = HQP(stack, closed_form=False, active_set=False).solve(state_for(n))
         assert closed.ok and qp.ok
         optima = oracle(stack, n)
         assert optima is not None
@@ -460,7 +460,7 @@ def test_clarabel_reaches_the_optimum_of_a_level_whose_hessian_spans_17_decades(
     stack = Stack([[FixedRows(name="t", A=A, lower=b, upper=b)]], limits=[box], damping=0.0)
     residuals = {}
     for backend in ("daqp", "clarabel"):
-        solution = HQP(stack, backend, closed_form=False, fallback=None).solve(state_for(7))
+        solution = HQP(stack, backend, closed_form=False, active_set=False, fallback=None).solve(state_for(7))
         assert solution.ok and not solution.message, solution.message
         residuals[backend] = float(np.sum((A @ solution.qdot - b) ** 2))
     assert residuals["daqp"] == pytest.approx(0.0023404027, rel=1e-6)  # (PIQP: 0.00234040277)

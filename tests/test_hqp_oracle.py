@@ -6,7 +6,8 @@ contain what they reached) imposed as constraints, solved by PIQP (a proximal in
 none of the HQP's backends uses). The hierarchies are those on which the HQP used to fail: 1-5 levels of
 weighted equality, inequality, mixed and joint-space tasks, rank-deficient and duplicated rows, rows scaled
 from 1e-2 to 1e2, a box that may exclude 0, zero damping; every level is solved through its backend's QP
-(``closed_form=False``) or only where its closed form is not optimal.
+(``closed_form=False``) or only where its closed form is not optimal; by each backend alone, and by the
+compiled active-set method (with daqp where it declines).
 """
 
 from __future__ import annotations
@@ -131,6 +132,10 @@ def piqp_solve(P, c, A_eq, b_eq, G, g_lo, g_hi, x_lo, x_hi) -> np.ndarray | None
         solver = piqp.DenseSolver()
         solver.settings.eps_abs = solver.settings.eps_rel = eps
         solver.settings.check_duality_gap = False  # (its gap test stalls on slivers that the residuals pass)
+        # Every level is feasible by construction (a slack per row): PIQP's infeasibility test, at its default
+        # 1e-8, called some of them infeasible; at 1e-14 it no longer fires on them.
+        solver.settings.eps_primal_inf = solver.settings.eps_dual_inf = 1e-14
+        solver.settings.iterative_refinement_always_enabled = True
         solver.settings.max_iter = 1000
         matrices = [np.asfortranarray(M) for M in (P, A_eq, G)]
         solver.setup(matrices[0], c, matrices[1], b_eq, matrices[2], g_lo, g_hi, x_lo, x_hi)
@@ -154,8 +159,10 @@ def lexicographic_optima(
         A, lower, upper = raw / norm[:, None], raw_lower / norm, raw_upper / norm
         weight = raw_weight * norm**2
         m = len(lower)
-        # Variables (x, s): lower ≤ A·x + s ≤ upper, objective ½ Σ w s² (+ ½·1e-12 ‖x‖²: unique x).
-        P = np.diag(np.concatenate([np.full(n, 1e-12), weight]))
+        # Variables (x, s): lower ≤ A·x + s ≤ upper, objective ½ Σ w s² (+ ½·1e-12 ‖x‖²: unique x), scaled
+        # so that the largest w is 1 (the same optimum; with weights of 1e-5, PIQP reported feasible
+        # problems primal infeasible).
+        P = np.diag(np.concatenate([np.full(n, 1e-12), weight / weight.max()]))
         G = np.vstack([np.hstack([A, np.eye(m)]), np.hstack([fixed, np.zeros((len(fixed_lo), m))])])
         box_room = room if k else 0.0
         x_lo = np.concatenate([box_lo - box_room, np.full(m, -np.inf)])
@@ -195,7 +202,7 @@ def well_conditioned(stack: Stack, n: int, anchor: np.ndarray | None, optima: li
     return np.allclose(optima[: k + 1], roomier[: k + 1], rtol=1e-7, atol=1e-7)
 
 
-def check_against_oracle(stack: Stack, n: int, backend: str, closed_form: bool) -> None:
+def check_against_oracle(stack: Stack, n: int, backend: str, closed_form: bool, active_set: bool) -> None:
     """The HQP's solution is within the box and no level failed; the top level's residual is within 1e-6
     (relative) of its optimum and every level's within 1e-6 of its optimum given what the higher levels
     reach at the solution, unless the hierarchy is ill-conditioned (see :func:`well_conditioned`).
@@ -204,7 +211,7 @@ def check_against_oracle(stack: Stack, n: int, backend: str, closed_form: bool) 
     level's optimum is flat, points equally optimal to 1e-11 differ by 1e-6 in x and fix the rows below
     differently.)"""
     state = State(SimpleNamespace(nq=n), np.zeros(n), np.zeros(n), 0.01)
-    solution = HQP(stack, backend, closed_form=closed_form).solve(state)
+    solution = HQP(stack, backend, closed_form=closed_form, active_set=active_set).solve(state)
     assert solution.ok and all(report.status is Status.OK for report in solution.levels), solution.message
     x, box = solution.qdot, stack.limits[0]
     assert np.all(x >= box.lower) and np.all(x <= box.upper)
@@ -231,4 +238,11 @@ def check_against_oracle(stack: Stack, n: int, backend: str, closed_form: bool) 
 @settings(settings.get_profile("hqp-oracle"))
 @given(problem=hierarchies(), closed_form=st.booleans())
 def test_every_backend_reaches_the_lexicographic_optimum(backend: str, problem, closed_form: bool) -> None:
-    check_against_oracle(*problem, backend, closed_form)
+    check_against_oracle(*problem, backend, closed_form, active_set=False)
+
+
+@pytest.mark.slow
+@settings(settings.get_profile("hqp-oracle"))
+@given(problem=hierarchies(), closed_form=st.booleans())
+def test_the_compiled_active_set_path_reaches_the_lexicographic_optimum(problem, closed_form: bool) -> None:
+    check_against_oracle(*problem, "daqp", closed_form, active_set=True)
