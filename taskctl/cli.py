@@ -23,7 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "track": ("taskctl.teleop.track", "track a reference CSV headless and write a log and a JSON summary"),
     "teleop": ("taskctl.teleop.prompt", "run the interactive teleoperation session"),
     "log": ("taskctl.teleop.logplot", "work with joint logs (log plot LOG.csv)"),
-    "solvers": ("taskctl.solvers.listing", "list the solvers of the registry"),
+    "solvers": ("taskctl.listing", "list the solvers of the registry"),
     "estimate": ("estimators.cli", "run an orientation/translation estimator over an IMU recording"),
 }
 BENCH: dict[str, tuple[str, str]] = {

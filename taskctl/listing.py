@@ -1,4 +1,5 @@
-"""``taskctl solvers``: list the registered solvers, one line each."""
+"""``taskctl solvers``: list the registered solvers, one line each (the application layer: it registers the
+``tasks`` package's solvers first)."""
 
 from __future__ import annotations
 
