@@ -146,8 +146,9 @@ def run(
     bound or crossed bounds. ``times[k]`` gets each level's time [µs] (NaN without a clock); ``qp_ws`` and
     ``qp_wi`` are the active-set method's scratch (``hqp_active_set.workspace_size`` of the most QP
     variables, and as many floats more for its solution)."""
+    v = views(ws, wi)  # (once: the views of the workspace cost about as much as a level's closed form)
     if first == 0:
-        if not _begin(ws, wi, box_lo, box_hi):
+        if not _begin(v, wi, box_lo, box_hi):
             return BAD_BOX, 0.0
         wi[ACTIVE_SET_LEVELS] = 0
     count = table.shape[0]
@@ -157,16 +158,16 @@ def run(
         singular = (level[SINGULAR_DAMPING], level[SINGULAR_THRESHOLD])
         fix = k < count - 1
         status = solve_level(
-            rows, weights, table, k, level[DAMPING], singular, closed_form, fix, tol, rank_tol, ws, wi
+            rows, weights, table, k, level[DAMPING], singular, closed_form, fix, tol, rank_tol, v, wi
         )
         if status == NEEDS_QP:
-            if not (active_set and _active_set_level(rows, weights, table, k, fix, tol, rank_tol, ws, wi,
+            if not (active_set and _active_set_level(rows, weights, table, k, fix, tol, rank_tol, v, wi,
                                                      qps[k], qp_ws, qp_wi)):  # fmt: skip
                 times[k] = _now_us(wi) - start
                 return k, 0.0
             wi[ACTIVE_SET_LEVELS] += 1
         times[k] = _now_us(wi) - start
-    return DONE, finish(ws, wi, box_lo, box_hi, qdot)
+    return DONE, _clamp(v[0], box_lo, box_hi, qdot)
 
 
 @njit(cache=True)
@@ -178,7 +179,7 @@ def _active_set_level(
     fix: bool,
     tol: float,
     rank_tol: float,
-    ws: np.ndarray,
+    v: tuple,
     wi: np.ndarray,
     qp: np.ndarray,
     qp_ws: np.ndarray,
@@ -186,22 +187,23 @@ def _active_set_level(
 ) -> bool:
     """Solve level ``k``'s QP by the compiled active-set method, move x to its optimum and fix the level
     (if ``fix``); False (nothing changed) when the method declines."""
-    nv, nc = qp_problem(rows, weights, table, k, tol, ws, wi, qp)
+    nv, nc = _qp_problem(rows, weights, table, k, tol, v, wi, qp)
     H, g, A, lower, upper, var_lo, var_hi = qp_views(qp, nv, nc, wi)
     y = qp_ws[qp_ws.shape[0] - nv :]
     if not hqp_active_set.solve(H, g, A, lower, upper, var_lo, var_hi, y, qp_ws, qp_wi):
         return False
-    qp_step(ws, wi, y)
+    _qp_step(v, wi, y)
     if fix:
-        fix_level(rows, weights, table, k, rank_tol, ws, wi)
+        _fix_level(rows, weights, table, k, rank_tol, v, wi)
     return True
 
 
 @njit(cache=True)
-def _begin(ws: np.ndarray, wi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray) -> bool:
-    """Start a cascade in the box: ``x`` = the point of the box nearest to 0 (the QPs' bounds, widened to
-    contain x, keep it then), nothing fixed yet. False when a bound is NaN or ``box_lo > box_hi``."""
-    x, lo, hi = views(ws, wi)[:3]
+def _begin(v: tuple, wi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray) -> bool:
+    """Start a cascade in the box (``v``: the workspace's :func:`views`): ``x`` = the point of the box
+    nearest to 0 (the QPs' bounds, widened to contain x, keep it then), nothing fixed yet. False when a
+    bound is NaN or ``box_lo > box_hi``."""
+    x, lo, hi = v[0], v[1], v[2]
     for i in range(x.shape[0]):
         if not box_lo[i] <= box_hi[i]:
             return False
@@ -214,7 +216,12 @@ def _begin(ws: np.ndarray, wi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarra
 @njit(cache=True)
 def finish(ws: np.ndarray, wi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, out: np.ndarray) -> float:
     """``out`` = ``x`` clamped into the box; returns the largest clamp [rad/s] (inf when x is not finite)."""
-    x = views(ws, wi)[0]
+    return _clamp(views(ws, wi)[0], box_lo, box_hi, out)
+
+
+@njit(cache=True)
+def _clamp(x: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, out: np.ndarray) -> float:
+    """``out`` = ``x`` clamped into the box; the largest clamp (inf when x is not finite)."""
     worst = 0.0
     for i in range(x.shape[0]):
         if not np.isfinite(x[i]):
@@ -238,18 +245,18 @@ def solve_level(
     fix: bool,
     tol: float,
     rank_tol: float,
-    ws: np.ndarray,
+    v: tuple,
     wi: np.ndarray,
 ) -> int:
     """Take level ``k``'s closed-form step when it is optimal, and fix the level (if ``fix``): ``SOLVED``;
-    else leave its normal equations in ``H``, ``grad`` and return ``NEEDS_QP``.
+    else leave its normal equations in ``H``, ``grad`` and return ``NEEDS_QP`` (``v``: the :func:`views`).
 
     The closed-form step minimises ``½ Σ w‖E·x − b‖² + ½ λ‖x‖²`` over ``x + Z·dz`` (Cholesky), ignoring
     the level's inequality rows; it is optimal when the result satisfies them, the box and the fixed rows
     (within ``tol``). ``singular`` is ``(λ_s², ε)`` of :func:`_damp_singular_directions` (λ_s² = 0: off).
     A level whose inequality rows are the joint velocities (``C = I``) while only the box is fixed is solved
     joint by joint instead (see :func:`_joint_level`)."""
-    x, lo, hi, grad, dz, candidate, Z, Z_next, H, L, Q, G, G_lo, G_hi, Ez, A = views(ws, wi)
+    x, lo, hi, grad, dz, candidate, Z, Z_next, H, L, Q, G, G_lo, G_hi, Ez, A = v
     r, identity = wi[FREE], wi[IDENTITY] == 1
     if r == 0:
         return SOLVED
@@ -301,7 +308,20 @@ def fix_level(
     wi: np.ndarray,
 ) -> None:
     """Fix level ``k`` at the current ``x`` after its QP (see :func:`_fix`)."""
-    x, lo, hi, _, _, _, Z, Z_next, _, _, Q, G, G_lo, G_hi, Ez, A = views(ws, wi)
+    _fix_level(rows, weights, table, k, rank_tol, views(ws, wi), wi)
+
+
+@njit(cache=True)
+def _fix_level(
+    rows: np.ndarray,
+    weights: np.ndarray,
+    table: np.ndarray,
+    k: int,
+    rank_tol: float,
+    v: tuple,
+    wi: np.ndarray,
+) -> None:
+    x, lo, hi, _, _, _, Z, Z_next, _, _, Q, G, G_lo, G_hi, Ez, A = v
     E, _, _, C, lower, upper, _ = level_rows(rows, weights, table, k, wi)
     _project(E, Z, wi[FREE], wi[IDENTITY] == 1, Ez)
     _fix(E, Ez, C, lower, upper, _is_identity(C), rank_tol, x, lo, hi, Z, Z_next, Q, G, G_lo, G_hi, A, wi)
@@ -755,7 +775,21 @@ def qp_problem(
     the box bounds the variables), the box on ``x + Z·dz``. The fixed rows' and the box's bounds are widened
     by ``tol`` and to contain x, so that ``dz = 0`` is feasible. Rows that vanish in the null space (fixed
     by higher levels, they hold at x) are left out."""
-    x, lo, hi, grad, _, _, Z, _, H, _, _, G, G_lo, G_hi, _, _ = views(ws, wi)
+    return _qp_problem(rows, weights, table, k, tol, views(ws, wi), wi, qp)
+
+
+@njit(cache=True)
+def _qp_problem(
+    rows: np.ndarray,
+    weights: np.ndarray,
+    table: np.ndarray,
+    k: int,
+    tol: float,
+    v: tuple,
+    wi: np.ndarray,
+    qp: np.ndarray,
+) -> tuple:
+    x, lo, hi, grad, _, _, Z, _, H, _, _, G, G_lo, G_hi, _, _ = v
     _, _, _, C, lower, upper, cw = level_rows(rows, weights, table, k, wi)
     r, g, identity, n = wi[FREE], wi[FIXED], wi[IDENTITY] == 1, x.shape[0]
     p = C.shape[0]
@@ -795,8 +829,12 @@ def qp_problem(
 @njit(cache=True)
 def qp_step(ws: np.ndarray, wi: np.ndarray, y: np.ndarray) -> None:
     """Move x by the QP's solution: ``x += Z·dz`` with ``dz = y[:r]`` (the rest of y are the slacks)."""
-    x, Z = views(ws, wi)[0], views(ws, wi)[6]
-    _moved(x, Z, y, wi[FREE], wi[IDENTITY] == 1, x)
+    _qp_step(views(ws, wi), wi, y)
+
+
+@njit(cache=True)
+def _qp_step(v: tuple, wi: np.ndarray, y: np.ndarray) -> None:
+    _moved(v[0], v[6], y, wi[FREE], wi[IDENTITY] == 1, v[0])
 
 
 @njit(cache=True)

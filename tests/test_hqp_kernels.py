@@ -58,10 +58,12 @@ def test_begin_refuses_nan_and_crossed_bounds() -> None:
     ints = np.zeros(kernels.INT_SIZE, dtype=np.int64)
     ints[: kernels.FREE] = n, 0, 0, 0, 0
     floats = np.zeros(kernels.workspace_size(n, 0, 0))
-    assert kernels._begin(floats, ints, np.array([-1.0, 0.5, -2.0]), np.array([1.0, 1.0, -1.0]))
+    assert kernels._begin(
+        kernels.views(floats, ints), ints, np.array([-1.0, 0.5, -2.0]), np.array([1.0, 1.0, -1.0])
+    )
     np.testing.assert_array_equal(kernels.views(floats, ints)[0], [0.0, 0.5, -1.0])  # nearest to 0
-    assert not kernels._begin(floats, ints, np.array([0.0, np.nan, 0.0]), np.ones(n))
-    assert not kernels._begin(floats, ints, np.array([0.0, 2.0, 0.0]), np.ones(n))
+    assert not kernels._begin(kernels.views(floats, ints), ints, np.array([0.0, np.nan, 0.0]), np.ones(n))
+    assert not kernels._begin(kernels.views(floats, ints), ints, np.array([0.0, 2.0, 0.0]), np.ones(n))
 
 
 def test_finish_clamps_and_reports_the_excess() -> None:
