@@ -13,6 +13,7 @@ import pinocchio as pin
 
 from taskctl.model import RobotModel
 from taskctl.reference import Reference, ReferenceSource
+from taskctl.teleop.session import SIDES
 from taskctl.teleop.sources import EE_FRAME, HalfCircle, make_source
 
 _M = np.diag([1.0, -1.0, 1.0])
@@ -69,22 +70,32 @@ def _reflect(twist: np.ndarray) -> np.ndarray:
 class PairSource:
     """Two sources played on one clock: ``at(t)`` is ``(left, right)``, or None while either has nothing.
     ``duration`` is the longer one's (a finite source that ended holds its last pose, as every source
-    does)."""
+    does).
 
-    def __init__(self, left: ReferenceSource, right: ReferenceSource) -> None:
+    With ``independent`` (live sources: a phone per arm) an arm whose source has nothing is None in the pair
+    and only that arm is held (see ``Session``); None only while both have nothing.
+    """
+
+    def __init__(self, left: ReferenceSource, right: ReferenceSource, independent: bool = False) -> None:
         self.members = (left, right)
         self.duration = max(left.duration, right.duration)
+        self.independent = independent
 
-    def at(self, t: float) -> tuple[Reference, Reference] | None:
+    def at(self, t: float) -> tuple[Reference | None, Reference | None] | None:
         left, right = (member.at(t) for member in self.members)
-        return None if left is None or right is None else (left, right)
+        if left is None and right is None:
+            return None
+        if not self.independent and (left is None or right is None):
+            return None
+        return left, right
 
-    def calibrate(self, ee_poses: tuple[pin.SE3, pin.SE3]) -> str:
-        """Calibrate each member that can be against its gripper's pose (``Session``'s ``calibration``)."""
+    def calibrate(self, ee_poses: tuple[pin.SE3, pin.SE3], sides: tuple[str, ...] = SIDES) -> str:
+        """Calibrate each member of ``sides`` that can be against its gripper's pose (``Session``'s
+        ``calibration [left|right]``)."""
         done = [
             f"{side}: {member.calibrate(pose)}"
-            for side, member, pose in zip(("left", "right"), self.members, ee_poses, strict=True)
-            if callable(getattr(member, "calibrate", None))
+            for side, member, pose in zip(SIDES, self.members, ee_poses, strict=True)
+            if side in sides and callable(getattr(member, "calibrate", None))
         ]
         return "; ".join(done) or "this source needs no calibration"
 

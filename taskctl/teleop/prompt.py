@@ -3,7 +3,8 @@
 ``--arms both`` drives both grippers (the 14-joint model, ``tasks.bimanual_stack``): ``--source`` given
 twice (left, then right; the right one re-anchored at the right gripper, see
 ``taskctl.teleop.bimanual.right_arm_source``), or once with ``--mirror`` (the right arm follows the left's
-motion mirrored across the body's plane of symmetry).
+motion mirrored across the body's plane of symmetry). Either or both of two sources may be ``phone``: one
+server, one operator slot per phone arm (``&arm=left|right``); a stalled phone holds its own arm only.
 
 The control loop runs in real time (``--rate`` Hz, measured timestamps) in the main thread; a reader thread
 takes one command per line from stdin (``help`` lists them) and hands it to ``Session.command``. End of
@@ -30,7 +31,7 @@ from taskctl.teleop import phone
 from taskctl.teleop.bimanual import Mirrored, PairSource, right_arm_source
 from taskctl.teleop.joint_log import JointLogWriter
 from taskctl.teleop.loop import RateLoop
-from taskctl.teleop.session import HELP, Session, SessionState
+from taskctl.teleop.session import HELP, SIDES, Session, SessionState
 from taskctl.teleop.sources import EE_FRAME, SourceError, make_source
 from taskctl.teleop.track import RATE_HZ, add_common_arguments, parse_q
 from taskctl.teleop.tracker import ControllerTracker
@@ -131,14 +132,20 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _live_source(args: argparse.Namespace, model: RobotModel) -> phone.PhoneTeleop | None:
-    """The phone server when the first ``--source`` is live (``phone`` or ``sensorlogger``). One session has
-    one server, so one live source: the left arm's (the right one mirrors it or has a recorded source)."""
+    """The phone server when a ``--source`` is live (``phone`` or ``sensorlogger``). One arm, or both arms
+    with ``--mirror``: its one source. Both arms with two sources: one server, one operator slot per live
+    arm (``phone`` for either or both)."""
     live = [spec for spec in args.source if spec in phone.LIVE_SOURCES]
     if not live:
         return None
-    if len(live) > 1 or args.source[0] not in phone.LIVE_SOURCES:
-        raise ValueError("one live source per session, given first (the left arm's)")
-    return phone.PhoneTeleop.from_args(args, model, args.source[0])
+    if args.arms == "left" or args.mirror or len(args.source) != 2:
+        if len(live) > 1 or args.source[0] not in phone.LIVE_SOURCES:
+            raise ValueError("one live source per arm (with --mirror: the left arm's, given first)")
+        return phone.PhoneTeleop.from_args(args, model, args.source[0])
+    if "sensorlogger" in live:
+        raise ValueError("--arms both with two sources: Sensor Logger has no hold button, use phone")
+    arms = tuple(side for side, spec in zip(SIDES, args.source, strict=True) if spec in phone.LIVE_SOURCES)
+    return phone.PhoneTeleop.from_args(args, model, arms)
 
 
 def _source_maker(
@@ -147,16 +154,23 @@ def _source_maker(
     """What builds the session's source at a start configuration, from ``--source``/``--arms``/``--mirror``;
     ``ValueError`` for a combination that does not fit."""
     specs = args.source
-    left = live.make_source if live is not None else (lambda q: make_source(specs[0], model, q))
     if args.arms == "left":
         if len(specs) != 1 or args.mirror:
             raise ValueError("one arm takes one --source and no --mirror (use --arms both)")
-        return left
+        return live.make_source if live is not None else (lambda q: make_source(specs[0], model, q))
     if args.mirror == (len(specs) == 2) or len(specs) > 2:
         raise ValueError("--arms both takes two --source (left, right), or one --source and --mirror")
     if args.mirror:
+        left = live.make_source if live is not None else (lambda q: make_source(specs[0], model, q))
         return lambda q: _mirrored_pair(left(q))
-    return lambda q: PairSource(left(q), right_arm_source(specs[1], model, q))
+    arms = {} if live is None else live.arms
+
+    def pair(q: np.ndarray) -> PairSource:
+        left = live.arm_source("left", q) if "left" in arms else make_source(specs[0], model, q)
+        right = live.arm_source("right", q) if "right" in arms else right_arm_source(specs[1], model, q)
+        return PairSource(left, right, independent=live is not None)  # (a stalled phone holds its arm only)
+
+    return pair
 
 
 def _mirrored_pair(left: ReferenceSource) -> PairSource:

@@ -3,11 +3,12 @@
 States: ``idle`` (at the start configuration) → ``running`` ⇄ ``paused`` → ``exited``. Commands: ``start``,
 ``pause`` (hold the last commanded configuration; the source clock stops), ``stop`` (back to the start
 configuration; tracker, tasks and source clock reset), ``set_default [Q1 … Qn]`` (the current or given
-configuration becomes the start one, for the tracker, the sink and the source alike), ``calibration``
-(capture the IMU↔end-effector alignment), ``clutch on|off`` (engage/disengage translation: an IMU source's
-own clutch, else a :class:`~taskctl.teleop.gate.PoseGate`), ``orientation on|off`` (the same for the
-orientation), ``exit``, ``help``. Each engage/release ramps in over ``transition`` seconds
-(:class:`~taskctl.transition.ReferenceBlend`), so the command has no velocity step.
+configuration becomes the start one, for the tracker, the sink and the source alike), ``calibration
+[left|right]`` (capture the IMU↔end-effector alignment; with a side, of that arm only), ``clutch on|off``
+(engage/disengage translation: an IMU source's own clutch, else a :class:`~taskctl.teleop.gate.PoseGate`),
+``orientation on|off`` (the same for the orientation), ``exit``, ``help``. Each engage/release ramps in
+over ``transition`` seconds (:class:`~taskctl.transition.ReferenceBlend`), so the command has no velocity
+step. With several end effectors, one whose source has nothing (None in the tuple) is held alone, and said.
 ``Session.command(line)`` is what the interactive prompt calls; ``Session.tick(t)`` is what the fixed-rate
 loop calls. Both are thread-safe.
 """
@@ -30,15 +31,18 @@ from taskctl.teleop.gate import PoseGate
 from taskctl.teleop.joint_log import JointLogWriter, LogRow
 from taskctl.transition import DEFAULT_DURATION, ReferenceBlend
 
-References = Reference | tuple[Reference, ...]
-"""One reference per end effector: a tuple for several (both arms), in the order of the tracker's frames."""
+References = Reference | tuple[Reference | None, ...]
+"""One reference per end effector: a tuple for several (both arms), in the order of the tracker's frames; in a
+tuple, None holds that end effector (its source stalled: zero velocity, its joints where they are)."""
+SIDES = ("left", "right")
+"""The arms of a two-arm session, in the order of its references."""
 
 HELP = """commands:
   start              start (or resume) tracking the source
   pause              hold the last configuration; the source clock stops
   stop               go back to the start configuration and reset controller, tasks and source clock
   set_default [Q..]  make the current (or the given) configuration the start one
-  calibration        capture the IMU <-> end-effector alignment (IMU sources)
+  calibration [SIDE] capture the IMU <-> end-effector alignment (IMU sources; SIDE left|right: one arm)
   clutch on|off      engage / disengage translation (released: the position holds)
   orientation on|off engage / disengage orientation tracking (released: the orientation holds)
   exit               shut down (the log is flushed)
@@ -72,7 +76,7 @@ class Tracker(Protocol):
     def track(self, q: np.ndarray, t: float, ref: References) -> Command:
         """The command for this tick at time ``t`` [s]; ``q`` [rad] is the last commanded configuration (the
         integration state of a position-controlled robot). ``ref``: one reference per end effector (a tuple
-        for several)."""
+        for several; a None in it: hold that end effector's joints at ``q`` with zero velocity)."""
 
 
 class Sink(Protocol):
@@ -239,10 +243,17 @@ class Session:
             return f"start configuration set to {np.round(q, 4).tolist()}"
         return f"start configuration set to {np.round(q, 4).tolist()} (used from the next stop)"
 
-    def _calibration(self, _: list[str]) -> str:
+    def _calibration(self, args: list[str]) -> str:
+        if len(args) > 1 or (args and args[0] not in SIDES):
+            raise ValueError("usage: calibration [left|right]")
         if not isinstance(self._source, Calibratable):
             return "this source needs no calibration"
-        return self._source.calibrate(self.sink.read()[1])
+        pose = self.sink.read()[1]
+        if not args:
+            return self._source.calibrate(pose)
+        if isinstance(pose, pin.SE3):
+            raise ValueError("one arm: calibration takes no side")
+        return self._source.calibrate(pose, tuple(args))  # type: ignore[call-arg]  (a PairSource)
 
     def _clutch(self, args: list[str]) -> str:
         if args not in (["on"], ["off"]):
@@ -296,7 +307,7 @@ class Session:
             q, ee = self.sink.read()
             began = time.perf_counter()
             running = self.state is SessionState.RUNNING
-            command = self._running_command(dt) if running else self._hold("held")
+            command = self._running_command(dt, ee) if running else self._hold("held")
             tick_us = (time.perf_counter() - began) * 1e6
             self.sink.apply(command.q, command.qdot, t)
             self._q_hold = command.q
@@ -322,7 +333,7 @@ class Session:
                 self.command("exit")
             return True
 
-    def _running_command(self, dt: float) -> Command:
+    def _running_command(self, dt: float, ee: pin.SE3 | tuple[pin.SE3, ...]) -> Command:
         if self._fresh:  # the first tick after a start from idle tracks the source at time 0
             self._fresh = False
         else:
@@ -337,8 +348,13 @@ class Session:
         if self._stalled:
             self._stalled = False
             self._say(f"source resumed at source time {self._source_t:.2f} s")
-        refs = self._filtered((ref,) if isinstance(ref, Reference) else tuple(ref))
-        self._last_ref = refs
+        raw = (ref,) if isinstance(ref, Reference) else tuple(ref)
+        self._say_held(raw)
+        refs = self._filtered(raw)
+        ees = (ee,) if isinstance(ee, pin.SE3) else ee
+        self._last_ref = tuple(  # (a held end effector's: where it is, at rest)
+            Reference(self._t, pose) if r is None else r for r, pose in zip(refs, ees, strict=True)
+        )
         command = self.tracker.track(self._q_hold, self._t, refs[0] if len(refs) == 1 else refs)
         if not (np.all(np.isfinite(command.q)) and np.all(np.isfinite(command.qdot))):
             command = self._hold("rejected: non-finite command")
@@ -346,13 +362,34 @@ class Session:
             self.failures += 1
         return command
 
-    def _filtered(self, refs: tuple[Reference, ...]) -> tuple[Reference, ...]:
-        """Each end effector's reference through its gate and its blend."""
+    def _filtered(self, refs: tuple[Reference | None, ...]) -> tuple[Reference | None, ...]:
+        """Each end effector's reference through its gate and its blend (None: held, passed as it is)."""
         while len(self._gates) < len(refs):
             self._gates.append(PoseGate())
         while len(self._blends) < len(refs):
             self._blends.append(ReferenceBlend())
-        return tuple(b.apply(g.apply(r)) for r, g, b in zip(refs, self._gates, self._blends, strict=False))
+        return tuple(
+            None if r is None else b.apply(g.apply(r))
+            for r, g, b in zip(refs, self._gates, self._blends, strict=False)
+        )
+
+    def _say_held(self, refs: tuple[Reference | None, ...]) -> None:
+        """Say when one arm's source stalls (that arm is held, the others go on) or resumes; a resumed arm
+        blends in from where it was held."""
+        held = tuple(r is None for r in refs)
+        if len(held) == 1 or held == self._held:
+            return
+        for k, (now, before) in enumerate(zip(held, self._held or (False,) * len(held), strict=True)):
+            if now == before:
+                continue
+            name = SIDES[k] if len(held) == len(SIDES) else f"end effector {k}"
+            if now:
+                self._say(f"{name} arm stalled at source time {self._source_t:.2f} s: holding that arm")
+            else:
+                if self._last_ref is not None:  # from the held pose at rest, no velocity step
+                    self._blends[k].begin(self._last_ref[k], self.transition)
+                self._say(f"{name} arm resumed at source time {self._source_t:.2f} s")
+        self._held = held
 
     def _hold(self, status: str) -> Command:
         return Command(self._q_hold, np.zeros_like(self._q_hold), status)
@@ -367,6 +404,7 @@ class Session:
         self._source_t = 0.0
         self._fresh = True
         self._last_ref: tuple[Reference, ...] | None = None
+        self._held: tuple[bool, ...] | None = None
         self._stalled = False
         if self.state is not SessionState.EXITED:
             self.state = SessionState.IDLE

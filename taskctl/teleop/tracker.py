@@ -24,7 +24,9 @@ class ControllerTracker:
     ``integration`` rule, position clamping). A failed solve holds position, as does a solver that raises; the
     command's status is then ``failed: <reason>``.
 
-    Several frames (both grippers) are tracked together, each from its own reference.
+    Several frames (both grippers) are tracked together, each from its own reference. A None reference holds
+    its frame: the target is the frame's pose at ``q``, at rest, and the joints that move that frame alone
+    (its arm) keep their positions with zero velocity, whatever the solve gave them.
 
     Args:
         model: the robot model.
@@ -49,6 +51,7 @@ class ControllerTracker:
         self.stack = standard_stack(model, self.frames) if stack is None else stack
         self.tasks = [self.stack.task(f"FramePose[{name}]") for name in self.frames]
         self.task = self.tasks[0]
+        self.arms = _own_joints(model, self.frames)
         self.controller = Controller(
             self.stack, make(solver, self.stack), model, dt_nominal=period, integration=integration
         )
@@ -70,10 +73,24 @@ class ControllerTracker:
         refs = (ref,) if isinstance(ref, Reference) else ref
         if len(refs) != len(self.tasks):
             raise ValueError(f"{len(refs)} references for the {len(self.tasks)} frames {self.frames}")
-        for task, reference in zip(self.tasks, refs, strict=True):
-            task.set_target(reference)
+        held = [k for k, reference in enumerate(refs) if reference is None]
+        model = self.controller.model
+        if held:
+            model.update(q)
+        for task, frame, reference in zip(self.tasks, self.frames, refs, strict=True):
+            task.set_target(Reference(t, model.frame_pose(frame)) if reference is None else reference)
         try:
             step = self.controller.step(q, t)
         except Exception as exc:  # noqa: BLE001 - a broken solver must hold the robot, not crash the loop
             return Command(q.copy(), np.zeros_like(q), f"failed: {type(exc).__name__}: {exc}")
-        return Command(step.q_next, step.qdot, "ok" if step.ok else f"failed: {step.solution.message}")
+        q_next, qdot = step.q_next, step.qdot
+        for k in held:
+            q_next[self.arms[k]], qdot[self.arms[k]] = q[self.arms[k]], 0.0
+        return Command(q_next, qdot, "ok" if step.ok else f"failed: {step.solution.message}")
+
+
+def _own_joints(model: RobotModel, frames: tuple[str, ...]) -> list[np.ndarray]:
+    """Per frame, the indices of the joints that move it and no other of ``frames`` (its arm)."""
+    model.update(model.neutral())
+    moves = np.array([np.any(model.frame_jacobian(frame) != 0.0, axis=0) for frame in frames])
+    return [np.flatnonzero(row & (moves.sum(axis=0) == 1)) for row in moves]

@@ -17,6 +17,7 @@ import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
 from taskctl.sinks import MujocoSim
+from taskctl.teleop.bimanual import PairSource
 from taskctl.teleop.joint_log import JointLogWriter
 from taskctl.teleop.loop import RateLoop
 from taskctl.teleop.phone.certs import ensure_certificate
@@ -174,33 +175,51 @@ class PhoneRig:
     Args:
         folder: where the certificate, the joint log ``log.csv`` and ``log.imu.csv`` go.
         rate: control rate [Hz]; deadman: the phone deadman [s].
+        arms: ``("left", "right")`` for both arms, each driven by its own phone page (``url_for(arm)``; the
+            bimanual stack on the 14-joint model; recordings ``log.<arm>.imu.csv``); empty: the left arm.
     """
 
     def __init__(
-        self, folder: Path, solver: str = "hqp", rate: float = 100.0, deadman: float = DEADMAN
+        self,
+        folder: Path,
+        solver: str = "hqp",
+        rate: float = 100.0,
+        deadman: float = DEADMAN,
+        arms: tuple[str, ...] = (),
     ) -> None:
         from robots import baxter
+        from tasks.bimanual import GRIPPERS, bimanual_stack
 
         folder.mkdir(parents=True, exist_ok=True)
-        self.model = baxter.load()
+        which = "both" if arms else "left"
+        self.model = baxter.load(which)
         cert, key = ensure_certificate(folder / "cert", addresses=["127.0.0.1"])
         self.log_path = folder / "log.csv"
         self.imu_path = imu_csv_path(self.log_path)
+        imu = {arm: imu_csv_path(self.log_path, arm) for arm in arms} if arms else self.imu_path
         self.teleop = PhoneTeleop(
-            self.model, secrets.token_urlsafe(16), cert, key, port=0, deadman=deadman, imu_csv=self.imu_path
+            self.model, secrets.token_urlsafe(16), cert, key, port=0, deadman=deadman, imu_csv=imu, arms=arms
         )
-        self.sim = MujocoSim(self.model, baxter.mujoco_model(), 1.0 / rate, kinematic=True)
+        frames = GRIPPERS if arms else "left_gripper"
+        self.sim = MujocoSim(self.model, baxter.mujoco_model(), 1.0 / rate, True, frames)
         self.probe = ProbeSink(self.sim, self.teleop.link)
-        self.log = JointLogWriter(self.log_path, self.model.joint_names)
-        tracker = ControllerTracker(baxter.load(), solver, period=1.0 / rate)
+        self.log = JointLogWriter(self.log_path, self.model.joint_names, GRIPPERS[1:] if arms else ())
+        tracked = baxter.load(which)
+        stack = bimanual_stack(tracked) if arms else None
+        tracker = ControllerTracker(tracked, solver, 1.0 / rate, frames, stack)
         self.messages: list[str] = []
+        sources = self.teleop.make_source if not arms else self._pair
         self.session = Session(
-            self.model, tracker, self.probe, self.teleop.make_source, baxter.neutral(), self.log, self._notify
+            self.model, tracker, self.probe, sources, baxter.neutral(which), self.log, self._notify
         )
         self.teleop.start(self.session)
         self.loop = RateLoop(rate, realtime=True)
         self._thread = threading.Thread(target=self.loop.run, args=(self.session.tick,), daemon=True)
         self._thread.start()
+
+    def _pair(self, q: np.ndarray) -> PairSource:
+        left, right = (self.teleop.arm_source(arm, q) for arm in ("left", "right"))
+        return PairSource(left, right, independent=True)
 
     def _notify(self, message: str) -> None:
         self.messages.append(message)

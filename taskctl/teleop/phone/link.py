@@ -78,7 +78,7 @@ class PhoneLink:
         self._lock = threading.Lock()
         self._inbox: deque[tuple[ImuSample | PoseSample, bool, float]] = deque()
         self._capacity = capacity
-        self._consumed: list[tuple[float, float]] = []
+        self._consumed: deque[tuple[float, float]] = deque(maxlen=capacity)  # (bounded: nobody may take it)
 
     def push(self, sample: ImuSample | PoseSample, hold: bool, arrival: float) -> None:
         with self._lock:
@@ -104,7 +104,8 @@ class PhoneLink:
         """(sample time, arrival time) on the server clock [s] of the rows drained since the last call (the
         bench's latency probe)."""
         with self._lock:
-            consumed, self._consumed = self._consumed, []
+            consumed = list(self._consumed)
+            self._consumed.clear()
             return consumed
 
 

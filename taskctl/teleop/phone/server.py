@@ -6,7 +6,14 @@ websockets serves only upgrade requests.
 
 Safety: every request needs the token (``?token=``, compared in constant time; 403 otherwise), so nothing
 unauthenticated reaches the session. The first authenticated socket is the operator; later ones are
-read-only viewers (their rows and commands are dropped and counted) until the operator leaves. Messages are
+read-only viewers (their rows and commands are dropped and counted) until the operator leaves.
+
+Several arms: one server, one port, one token, one operator *slot* per arm (``&arm=left`` / ``&arm=right``
+on the page's URL, its socket and ``/push``; a request naming no arm or an unknown one gets 400). Each slot
+has its own link (samples, deadman, counts, recording), its own operator (one writer per arm; a second
+client of a taken arm is a read-only viewer) and each client its own clock sync and rate cap. Session
+commands from any slot's operator act on the session, except ``calibrate``, which aligns that arm only
+(``calibration left``): each phone is aligned with its own gripper. Messages are
 capped in size (64 KiB, the socket is closed with 1009 above it) and rate (token bucket); malformed, mistyped,
 non-finite and time-going-back input is dropped and counted. No network error reaches the control loop.
 """
@@ -19,7 +26,7 @@ import hmac
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 
@@ -59,10 +66,22 @@ def page_html() -> str:
 
 
 @dataclass(eq=False)
+class Slot:
+    """One arm's seat: its name (``""`` for a one-arm session), link, Sensor Logger decoder, operator."""
+
+    name: str
+    link: PhoneLink
+    push: Callable[[bytes, float], int] | None = None
+    operator: Client | None = None
+
+
+@dataclass(eq=False)
 class Client:
-    """One socket: its role, clock mapping, rate cap, its rows' last page and server times, its drops."""
+    """One socket: its slot, role, clock mapping, rate cap, its rows' last page and server times, its
+    drops."""
 
     ws: web.WebSocketResponse
+    slot: Slot
     operator: bool
     clock: ClockSync = field(default_factory=ClockSync)
     cap: RateCap = field(default_factory=RateCap)
@@ -76,19 +95,21 @@ class PhoneServer:
     """Serves the page, the socket and (with ``push``) Sensor Logger's endpoint ``POST /push``.
 
     Args:
-        link: where accepted samples go (and what the page is shown).
+        link: where accepted samples go (and what the page is shown); a mapping arm name → link for one
+            operator slot per arm.
         token: the shared secret required by every request.
         command: runs a session command line (``Session.command``).
         state: the session state's name.
         host, port: where to listen (port 0: any free port, see ``port`` after ``start``).
         ssl_context: the TLS context (TLS only; there is no plain-HTTP mode).
-        push: handles a Sensor Logger JSON document (returns how many samples it accepted); None: no endpoint.
+        push: handles a Sensor Logger JSON document (returns how many samples it accepted); None: no endpoint;
+            with several arms a mapping arm name → handler (the arms that take pushes).
         status_period: how often each client gets a status and a ping [s].
     """
 
     def __init__(
         self,
-        link: PhoneLink,
+        link: PhoneLink | Mapping[str, PhoneLink],
         token: str,
         *,
         command: Callable[[str], str],
@@ -96,18 +117,23 @@ class PhoneServer:
         ssl_context: object,
         host: str = "127.0.0.1",
         port: int = 8443,
-        push: Callable[[bytes, float], int] | None = None,
+        push: Callable[[bytes, float], int] | Mapping[str, Callable[[bytes, float], int]] | None = None,
         status_period: float = 0.1,
     ) -> None:
         if not token:
             raise ValueError("the phone server needs a token")
-        self.link, self.token = link, token.encode()
-        self.command, self.state, self.push = command, state, push
+        links = {"": link} if isinstance(link, PhoneLink) else dict(link)
+        pushes = {"": push} if push is None or callable(push) else dict(push)
+        if not links or ("" in links and len(links) > 1) or not set(pushes) <= set(links) | {""}:
+            raise ValueError("one link, or one per named arm (with pushes for some of those arms)")
+        self.slots = {name: Slot(name, lnk, pushes.get(name)) for name, lnk in links.items()}
+        self.token = token.encode()
+        self.command, self.state = command, state
         self.host, self.port, self.ssl_context = host, port, ssl_context
         self.status_period = status_period
         self.clients: list[Client] = []
         self.forbidden = 0
-        self._operator: Client | None = None
+        self.bad_arm = 0
         self._page = page_html()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
@@ -154,7 +180,7 @@ class PhoneServer:
         app = web.Application(client_max_size=MAX_MESSAGE_BYTES)
         app.router.add_get("/", self._page_handler)
         app.router.add_get("/ws", self._socket_handler)
-        if self.push is not None:
+        if any(slot.push is not None for slot in self.slots.values()):
             app.router.add_post("/push", self._push_handler)
         self._runner = web.AppRunner(app, access_log=None, handle_signals=False)
         await self._runner.setup()
@@ -171,35 +197,55 @@ class PhoneServer:
         self.forbidden += 1
         return False
 
+    def _slot(self, request: web.Request) -> Slot | None:
+        """The slot named by ``?arm=`` (none needed with one slot), or None (counted in ``bad_arm``)."""
+        name = request.query.get("arm", "")
+        slot = self.slots.get(name) or (self.slots.get("") if len(self.slots) == 1 else None)
+        if slot is None:
+            self.bad_arm += 1
+        return slot
+
+    def _no_arm(self) -> web.Response:
+        arms = " or ".join(f"&arm={name}" for name in self.slots)
+        return web.Response(status=400, text=f"this session drives several arms: add {arms} to the URL")
+
     async def _page_handler(self, request: web.Request) -> web.StreamResponse:
         if not self._authorized(request):
             return web.Response(status=403, text="forbidden: open the URL with its token")
+        if self._slot(request) is None:
+            return self._no_arm()
         return web.Response(text=self._page, content_type="text/html", headers=PAGE_HEADERS)
 
     async def _push_handler(self, request: web.Request) -> web.StreamResponse:
         if not self._authorized(request):
             return web.Response(status=403, text="forbidden")
+        slot = self._slot(request)
+        if slot is None or slot.push is None:
+            return self._no_arm() if slot is None else web.Response(status=404, text="no push for this arm")
         try:
             body = await request.read()
         except web.HTTPRequestEntityTooLarge:
-            self.link.drops[TOO_LARGE] += 1
+            slot.link.drops[TOO_LARGE] += 1
             return web.Response(status=413, text="too large")
         try:
-            accepted = self.push(body, time.monotonic())  # type: ignore[misc]
+            accepted = slot.push(body, time.monotonic())
         except ProtocolError as exc:
-            self.link.drops[exc.reason] += 1
+            slot.link.drops[exc.reason] += 1
             return web.Response(status=400, text=str(exc))
         return web.json_response({"accepted": accepted})
 
     async def _socket_handler(self, request: web.Request) -> web.StreamResponse:
         if not self._authorized(request):
             return web.Response(status=403, text="forbidden")
+        slot = self._slot(request)
+        if slot is None:
+            return self._no_arm()
         ws = web.WebSocketResponse(max_msg_size=MAX_MESSAGE_BYTES, heartbeat=None)
         await ws.prepare(request)
-        client = Client(ws, operator=self._operator is None)
+        client = Client(ws, slot, operator=slot.operator is None)
         if client.operator:
-            self._operator = client
-            self.link.set_connected(True)
+            slot.operator = client
+            slot.link.set_connected(True)
         self.clients.append(client)
         try:
             async for message in ws:
@@ -214,14 +260,14 @@ class PhoneServer:
             self._drop(client, SOCKET_ERROR)
         finally:
             self.clients.remove(client)
-            if client is self._operator:
-                self._operator = None
-                self.link.set_connected(False)
+            if client is slot.operator:
+                slot.operator = None
+                slot.link.set_connected(False)
         return ws
 
     def _drop(self, client: Client, reason: str) -> None:
         client.drops[reason] += 1
-        self.link.drops[reason] += 1
+        client.slot.link.drops[reason] += 1
 
     def _receive(self, client: Client, text: str) -> None:
         now = time.monotonic()
@@ -240,8 +286,10 @@ class PhoneServer:
             self._drop(client, NOT_OPERATOR)
             return
         if parsed.kind == "cmd":
-            self.command(parsed.command)
+            arm, line = client.slot.name, parsed.command
+            self.command(f"{line} {arm}" if arm and line == "calibration" else line)
             return
+        link = client.slot.link
         make = imu_sample if parsed.kind == "imu" else pose_sample
         for tp, values, hold in parsed.rows:
             if tp <= client.last_tp:
@@ -250,7 +298,7 @@ class PhoneServer:
             client.last_tp = tp
             # strictly increasing on the server clock too (a refined offset may step back by a few ms)
             client.last_t = max(client.clock.to_server(tp, now), client.last_t + 1e-6)
-            self.link.push(make(client.last_t, values), hold, now)  # type: ignore[operator]
+            link.push(make(client.last_t, values), hold, now)  # type: ignore[operator]
             client.arrivals.append(now)
 
     async def _status_loop(self) -> None:
@@ -259,16 +307,17 @@ class PhoneServer:
             now = time.monotonic()
             for client in list(self.clients):
                 rate = sum(1 for a in client.arrivals if a > now - 1.0)
-                rtt = client.clock.rtt
+                rtt, link = client.clock.rtt, client.slot.link
                 status = {
                     "type": "status",
                     "state": self.state(),
-                    "message": self.link.message,
-                    "stalled": self.link.stalled,
+                    "arm": client.slot.name,
+                    "message": link.message,
+                    "stalled": link.stalled,
                     "role": "operator" if client.operator else "viewer (read-only)",
                     "rate": rate,
                     "rtt_ms": None if rtt is None else round(rtt * 1e3, 1),
-                    "received": self.link.received,
+                    "received": link.received,
                     "dropped": sum(client.drops.values()),
                     "drops": dict(client.drops),
                 }

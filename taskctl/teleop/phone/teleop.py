@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import secrets
 import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +16,7 @@ from taskctl.teleop.phone.certs import ensure_certificate, local_addresses, serv
 from taskctl.teleop.phone.link import DEADMAN, ImuRecorder, LivePhone, PhoneLink
 from taskctl.teleop.phone.sensorlogger import SensorLoggerPush
 from taskctl.teleop.phone.server import PhoneServer
-from taskctl.teleop.session import Session
+from taskctl.teleop.session import SIDES, Session
 from taskctl.teleop.sources import EE_FRAME
 
 LIVE_SOURCES = ("phone", "sensorlogger")
@@ -31,20 +33,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--deadman", type=float, default=DEADMAN, help="hold the robot after this gap [s]")
 
 
-def imu_csv_path(log: Path) -> Path:
-    """Where the raw samples are recorded: beside the joint log, ``<log stem>.imu.csv``."""
-    return log.with_name(log.stem + ".imu.csv")
+def imu_csv_path(log: Path, arm: str = "") -> Path:
+    """Where the raw samples are recorded: beside the joint log, ``<log stem>.imu.csv``, or
+    ``<log stem>.<arm>.imu.csv`` for one arm of several."""
+    return log.with_name(log.stem + (f".{arm}" if arm else "") + ".imu.csv")
+
+
+@dataclass(eq=False)
+class LiveArm:
+    """One operator slot: its name (``""`` in a one-arm session), tracked frame, link and Sensor Logger
+    decoder (None: the page)."""
+
+    name: str
+    frame: str
+    link: PhoneLink
+    push: SensorLoggerPush | None = None
 
 
 class PhoneTeleop:
-    """The link, the server and the source factory of a live phone session.
+    """The links, the server and the source factories of a live phone session.
+
+    One arm: one link and ``make_source``. Several (``arms``): one server, port and token, one operator slot
+    per arm (``&arm=NAME`` on its URL), each with its own link, deadman, recording and source
+    (``arm_source``); a stall or disconnect of one holds that arm only.
 
     Args:
         model: the robot model (the start pose of the tracked frame comes from it).
         token: the access token; host/port: where to listen; cert/key: TLS files.
-        deadman: hold the robot after this long without a sample [s].
-        imu_csv: where to record the raw samples (None: not recorded).
+        deadman: hold the robot (or that arm) after this long without a sample [s].
+        imu_csv: where to record the raw samples (None: not recorded); with ``arms``, arm name → path.
         sensorlogger: also take Sensor Logger pushes on ``POST /push`` (the URL printed is that endpoint).
+        arms: the live arms of a two-arm session, each tracking ``<arm>_gripper`` from its own phone page
+            (``SIDES``: ``left``, ``right``); empty for one arm.
     """
 
     def __init__(
@@ -56,19 +76,34 @@ class PhoneTeleop:
         host: str = "127.0.0.1",
         port: int = 8443,
         deadman: float = DEADMAN,
-        imu_csv: Path | None = None,
+        imu_csv: Path | Mapping[str, Path] | None = None,
         sensorlogger: bool = False,
+        arms: Sequence[str] = (),
     ) -> None:
         if not deadman > 0:
             raise ValueError(f"--deadman must be positive, got {deadman}")
+        if not set(arms) <= set(SIDES) or len(set(arms)) != len(arms):
+            raise ValueError(f"arms must be distinct names of {SIDES}, got {tuple(arms)}")
+        if arms and sensorlogger:
+            raise ValueError("Sensor Logger has no hold button: a two-arm session takes the page (phone)")
         self.model, self.token, self.host, self.port, self.deadman = model, token, host, port, deadman
         self.context = server_context(cert, key)
-        self.link = PhoneLink(ImuRecorder(imu_csv) if imu_csv is not None else None)
+        frames = {arm: f"{arm}_gripper" for arm in arms} or {"": EE_FRAME}
+        paths = imu_csv if isinstance(imu_csv, Mapping) else dict.fromkeys(frames, imu_csv)
+        self.arms = {
+            name: LiveArm(name, frame, PhoneLink(ImuRecorder(paths[name]) if paths.get(name) else None))
+            for name, frame in frames.items()
+        }
+        if sensorlogger:
+            self.arms[""].push = SensorLoggerPush(self.arms[""].link)
         self.server: PhoneServer | None = None
-        self.push = SensorLoggerPush(self.link) if sensorlogger else None
 
     @classmethod
-    def from_args(cls, args: argparse.Namespace, model: RobotModel, source: str) -> PhoneTeleop:
+    def from_args(
+        cls, args: argparse.Namespace, model: RobotModel, source: str | Sequence[str]
+    ) -> PhoneTeleop:
+        """From the command line: ``source`` is the one live source (one arm), or the live arms of a
+        two-arm session (recorded beside the joint log as ``<log>.<arm>.imu.csv``)."""
         token = args.token if args.token is not None else secrets.token_urlsafe(16)  # 128 bits
         if len(token) < MIN_TOKEN:
             raise ValueError(f"--token must have at least {MIN_TOKEN} characters")
@@ -79,56 +114,82 @@ class PhoneTeleop:
             raise ValueError("--lan: this machine has no LAN IPv4 address")
         host = lan[0] if lan else "127.0.0.1"
         cert, key = (args.cert, args.key) if args.cert is not None else ensure_certificate()
-        sensorlogger = source == "sensorlogger"
-        return cls(
-            model, token, cert, key, host, args.port, args.deadman, imu_csv_path(args.log), sensorlogger
-        )
+        if isinstance(source, str):
+            sensorlogger = source == "sensorlogger"
+            return cls(
+                model, token, cert, key, host, args.port, args.deadman, imu_csv_path(args.log), sensorlogger
+            )
+        paths = {arm: imu_csv_path(args.log, arm) for arm in source}
+        return cls(model, token, cert, key, host, args.port, args.deadman, paths, arms=tuple(source))
+
+    @property
+    def link(self) -> PhoneLink:
+        """The link of the first (in a one-arm session: the only) arm."""
+        return next(iter(self.arms.values())).link
+
+    def url_for(self, arm: str = "") -> str:
+        """The URL to open for ``arm`` (``""``: the one arm of a one-arm session)."""
+        name = "localhost" if self.host == "127.0.0.1" else self.host
+        port = self.server.port if self.server is not None else self.port
+        path = "push" if self.arms[arm].push is not None else ""
+        return f"https://{name}:{port}/{path}?token={self.token}" + (f"&arm={arm}" if arm else "")
 
     @property
     def url(self) -> str:
-        name = "localhost" if self.host == "127.0.0.1" else self.host
-        port = self.server.port if self.server is not None else self.port
-        path = "push" if self.push is not None else ""
-        return f"https://{name}:{port}/{path}?token={self.token}"
+        """The URL of the first (or only) arm."""
+        return self.url_for(next(iter(self.arms)))
 
     def make_source(self, q: np.ndarray) -> LivePhone:
-        """The source for start configuration ``q`` [rad] (rebuilt by the session on stop)."""
+        """The source for start configuration ``q`` [rad] (rebuilt by the session on stop) of the first (or
+        only) arm."""
+        return self.arm_source(next(iter(self.arms)), q)
+
+    def arm_source(self, arm: str, q: np.ndarray) -> LivePhone:
+        """The source of ``arm`` for start configuration ``q`` [rad], anchored at that arm's gripper."""
+        live = self.arms[arm]
         self.model.update(q)
-        return LivePhone(self.link, self.model.frame_pose(EE_FRAME), self.deadman)
+        return LivePhone(live.link, self.model.frame_pose(live.frame), self.deadman)
 
     def notify(self, message: str) -> None:
-        """The session's messages: printed and shown on the page."""
-        self.link.message = message.splitlines()[0] if message else ""
+        """The session's messages: printed and shown on every page."""
+        for live in self.arms.values():
+            live.link.message = message.splitlines()[0] if message else ""
         print(message, flush=True)
 
     def start(self, session: Session) -> None:
-        """Listen and print the URL and its QR code."""
+        """Listen and print each arm's URL and its QR code."""
+        several = len(self.arms) > 1 or "" not in self.arms
         self.server = PhoneServer(
-            self.link,
+            {name: live.link for name, live in self.arms.items()} if several else self.link,
             self.token,
             command=session.command,
             state=lambda: session.state.value,
             ssl_context=self.context,
             host=self.host,
             port=self.port,
-            push=self.push,
+            push=self.arms[""].push if not several else None,
         )
         self.server.start()
-        what = "Sensor Logger's HTTP push URL" if self.push is not None else "open on the phone"
-        print(f"{what}: {self.url}", flush=True)
-        print_qr(self.url)
+        for name, live in self.arms.items():
+            what = "Sensor Logger's HTTP push URL" if live.push is not None else "open on the phone"
+            print(f"{what}{f' for the {name} arm' if name else ''}: {self.url_for(name)}", flush=True)
+            print_qr(self.url_for(name))
 
     def stop(self) -> str:
-        """Stop listening, close the recording; returns the counts line (also printed)."""
+        """Stop listening, close the recordings; returns the counts line(s) (also printed)."""
         if self.server is not None:
             self.server.stop()
-        if self.link.recorder is not None:
-            self.link.recorder.close()
+        lines = []
+        for name, live in self.arms.items():
+            if live.link.recorder is not None:
+                live.link.recorder.close()
+            lines.append(
+                f"phone{f' ({name} arm)' if name else ''}: {live.link.received} rows received, "
+                f"dropped: {live.link.drops.summary()}"
+            )
         forbidden = 0 if self.server is None else self.server.forbidden
-        line = (
-            f"phone: {self.link.received} rows received, dropped: {self.link.drops.summary()}, "
-            f"{forbidden} forbidden requests"
-        )
+        lines[-1] += f", {forbidden} forbidden requests"
+        line = "\n".join(lines)
         print(line, flush=True)
         return line
 
