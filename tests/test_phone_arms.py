@@ -154,14 +154,14 @@ def test_a_stalled_phone_holds_its_arm_alone_and_the_other_keeps_moving(both, tm
     for k, sample in enumerate(samples[:120]):  # both held: both turn
         for link in links.values():
             link.push(sample, True, time.monotonic())
-        session.tick(k / 60)
+        session.tick(100.0 + k / 60)
     moving = np.array(commands[-30:])
     assert np.ptp(moving[:, left], axis=0).max() > 1e-3 and np.ptp(moving[:, right], axis=0).max() > 1e-3
     links["right"].last_arrival = time.monotonic() - 1.0  # the right phone stops sending
     stalled_at = len(commands)
     for k, sample in enumerate(samples[120:150], start=120):
         links["left"].push(sample, True, time.monotonic())
-        session.tick(k / 60)
+        session.tick(100.0 + k / 60)
     held = np.array(commands[stalled_at:])
     assert np.ptp(held[:, right], axis=0).max() == 0.0  # the right arm held exactly …
     assert np.ptp(held[:, left], axis=0).max() > 1e-3  # … the left one goes on
@@ -170,9 +170,20 @@ def test_a_stalled_phone_holds_its_arm_alone_and_the_other_keeps_moving(both, tm
         "left arm stalled" in m for m in messages
     )
     assert session.stalled_ticks == 0  # (the session never held as a whole)
-    links["left"].set_connected(False)  # now the left phone goes too: the whole session holds
-    for k in range(150, 160):
-        session.tick(k / 60)
+    resumed_at = len(commands)
+    for k, sample in enumerate(samples[150:210], start=150):  # the right phone is back, pressed again
+        links["right"].push(sample, k >= 155, time.monotonic())
+        links["left"].push(sample, True, time.monotonic())
+        session.tick(100.0 + k / 60)
+    resumed = np.array(commands[resumed_at:])
+    assert "right arm resumed" in " | ".join(messages) and not links["right"].stalled
+    assert np.ptp(resumed[:, right], axis=0).max() > 1e-3  # it moves again (blended in from where it was)
+    steps = np.abs(np.diff(resumed[:, right], axis=0)).max(axis=1)
+    assert steps.max() < 3 * steps[-10:].max()  # no jump at the resume (the steady turn's steps: ≈ 0.008)
+    links["left"].set_connected(False)  # now the left phone goes: it is held, the right one goes on …
+    links["right"].set_connected(False)  # … and with both gone the whole session holds
+    for k in range(210, 220):
+        session.tick(100.0 + k / 60)
     assert session.stalled_ticks > 0 and np.ptp(np.array(commands[-5:]), axis=0).max() == 0.0
 
 

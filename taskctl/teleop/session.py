@@ -386,8 +386,8 @@ class Session:
             if now:
                 self._say(f"{name} arm stalled at source time {self._source_t:.2f} s: holding that arm")
             else:
-                if self._last_ref is not None:  # from the held pose at rest, no velocity step
-                    self._blends[k].begin(self._last_ref[k], self.transition)
+                if self._last_ref is not None:  # from the held pose at rest (on the source's clock)
+                    self._blends[k].begin(Reference(refs[k].t, self._last_ref[k].pose), self.transition)
                 self._say(f"{name} arm resumed at source time {self._source_t:.2f} s")
         self._held = held
 
