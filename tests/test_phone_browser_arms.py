@@ -68,7 +68,7 @@ def test_each_arm_moves_only_while_its_own_hold_is_pressed(rig: PhoneRig, phones
     links = {arm: rig.teleop.arms[arm].link for arm in ARMS}
     for arm, phone in phones.items():
         phone.click("start")  # sensors on; the first one starts the session, the second is "already running"
-        _wait(lambda phone=phone: f"{arm} arm" in phone.status() and "operator" in phone.status())
+        _wait(lambda phone=phone, arm=arm: f"{arm} arm" in phone.status() and "operator" in phone.status())
     _wait(lambda: rig.session.state.value == "running" and min(lk.received for lk in links.values()) > 30)
     since = time.monotonic()
     time.sleep(0.5)
