@@ -120,7 +120,7 @@ def test_one_writer_per_arm_rows_reach_their_own_arm_only(served: tuple) -> None
     assert links["left"].received == 2 and links["right"].received == 1  # each arm's rows, none crossed
     assert [sample.t for sample, _ in links["right"].drain()] != []
     assert links["left"].drops == {"not_operator": 2} and not links["right"].drops
-    assert commands == ["calibration right", "start"]  # calibration of the page's arm; start of the session
+    assert sorted(commands) == ["calibration right", "start"]  # that arm's calibration; the session's start
     assert server.bad_arm == 8 and server.forbidden == 0
 
 

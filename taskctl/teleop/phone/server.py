@@ -123,8 +123,8 @@ class PhoneServer:
         if not token:
             raise ValueError("the phone server needs a token")
         links = {"": link} if isinstance(link, PhoneLink) else dict(link)
-        pushes = {"": push} if push is None or callable(push) else dict(push)
-        if not links or ("" in links and len(links) > 1) or not set(pushes) <= set(links) | {""}:
+        pushes = {} if push is None else {"": push} if callable(push) else dict(push)
+        if not links or ("" in links and len(links) > 1) or not set(pushes) <= set(links):
             raise ValueError("one link, or one per named arm (with pushes for some of those arms)")
         self.slots = {name: Slot(name, lnk, pushes.get(name)) for name, lnk in links.items()}
         self.token = token.encode()
@@ -198,9 +198,9 @@ class PhoneServer:
         return False
 
     def _slot(self, request: web.Request) -> Slot | None:
-        """The slot named by ``?arm=`` (none needed with one slot), or None (counted in ``bad_arm``)."""
-        name = request.query.get("arm", "")
-        slot = self.slots.get(name) or (self.slots.get("") if len(self.slots) == 1 else None)
+        """The slot named by ``?arm=`` (a one-arm session's slot, ``""``, whatever it says), or None (counted
+        in ``bad_arm``)."""
+        slot = self.slots.get("") or self.slots.get(request.query.get("arm", ""))
         if slot is None:
             self.bad_arm += 1
         return slot
