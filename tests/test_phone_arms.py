@@ -276,3 +276,29 @@ def test_command_line_two_phones_and_a_phone_with_a_recording(
     assert set(mirrored.arms) == {""}  # one phone drives both arms: one slot, the single-arm URL
     with pytest.raises(ValueError, match="Sensor Logger has no hold button"):
         prompt._live_source(_args(tmp_path, "phone", "sensorlogger"), both)
+
+
+@pytest.mark.parametrize("solver", ["hqp", "icat"])
+def test_the_solver_plans_with_a_held_arm_standing_still(solver: str) -> None:
+    """A held arm is a hard bound of the solve (collision avoidance then works around it), not only zeroed
+    after it; the other arm's command is not scaled down for it."""
+    from taskctl.reference import Reference
+    from taskctl.teleop.tracker import HOLD_RATE
+
+    model = baxter.load("both")
+    tracker = ControllerTracker(model, solver, 0.01, GRIPPERS, bimanual_stack(model))
+    steps = []
+    step = tracker.controller.step
+    tracker.controller.step = lambda q, t: steps.append(step(q, t)) or steps[-1]
+    q = baxter.neutral("both")
+    model.update(q)
+    left, right = (model.frame_pose(frame) for frame in GRIPPERS)
+    moved = pin.SE3(left.rotation, left.translation + [0.0, 0.0, 0.05])
+    bent = pin.SE3(right.rotation, right.translation + [0.05, 0.0, 0.0])
+    command = tracker.track(q, 0.0, (Reference(0.0, moved), None))
+    solved = steps[-1].solution.qdot
+    assert np.abs(solved[7:]).max() <= HOLD_RATE * (1 + 1e-6) and steps[-1].scale == pytest.approx(1.0)
+    assert np.abs(solved[:7]).max() > 0.05 and np.array_equal(command.qdot[:7], steps[-1].qdot[:7])
+    assert np.all(command.qdot[7:] == 0.0) and np.array_equal(command.q[7:], q[7:])
+    free = tracker.track(q, 0.01, (Reference(0.01, moved), Reference(0.01, bent)))  # released again
+    assert np.abs(free.qdot[7:]).max() > 0.05

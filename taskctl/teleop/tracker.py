@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -11,11 +12,15 @@ from taskctl.model import RobotModel
 from taskctl.reference import Reference
 from taskctl.solvers import make
 from taskctl.stack import Stack
+from taskctl.task import Limit, State
 from taskctl.teleop.session import Command
 from tasks.standard import standard_stack
 from tasks.tracking import FrameTarget
 
 EE_FRAME = "left_gripper"
+HOLD_RATE = 1e-6
+"""The speed bound [rad/s] of a held arm's joints in the solve (not 0: a solver's tolerance above an exact 0
+would make the controller scale the whole command, the other arm's too, down to 0)."""
 
 
 class ControllerTracker:
@@ -25,8 +30,10 @@ class ControllerTracker:
     command's status is then ``failed: <reason>``.
 
     Several frames (both grippers) are tracked together, each from its own reference. A None reference holds
-    its frame: the target is the frame's pose at ``q``, at rest, and the joints that move that frame alone
-    (its arm) keep their positions with zero velocity, whatever the solve gave them.
+    its frame: the target is the frame's pose at ``q``, at rest, the joints that move that frame alone (its
+    arm) are bounded to ``±HOLD_RATE`` by a hard limit added to the stack (:class:`HeldJoints`), so every
+    level, collision avoidance included, is solved with that arm standing still, and the command keeps them
+    where they are with zero velocity.
 
     Args:
         model: the robot model.
@@ -52,6 +59,10 @@ class ControllerTracker:
         self.tasks = [self.stack.task(f"FramePose[{name}]") for name in self.frames]
         self.task = self.tasks[0]
         self.arms = _own_joints(model, self.frames)
+        self.held = HeldJoints(model.nq)
+        self._held: list[int] = []
+        if len(self.frames) > 1:
+            self.stack.limits.append(self.held)
         self.controller = Controller(
             self.stack, make(solver, self.stack), model, dt_nominal=period, integration=integration
         )
@@ -77,6 +88,9 @@ class ControllerTracker:
         model = self.controller.model
         if held:
             model.update(q)
+        if held != self._held:
+            self._held = held
+            self.held.hold(np.concatenate([self.arms[k] for k in held]) if held else np.zeros(0, dtype=int))
         for task, frame, reference in zip(self.tasks, self.frames, refs, strict=True):
             task.set_target(Reference(t, model.frame_pose(frame)) if reference is None else reference)
         try:
@@ -87,6 +101,32 @@ class ControllerTracker:
         for k in held:
             q_next[self.arms[k]], qdot[self.arms[k]] = q[self.arms[k]], 0.0
         return Command(q_next, qdot, "ok" if step.ok else f"failed: {step.solution.message}")
+
+
+@dataclass(eq=False)
+class HeldJoints(Limit):
+    """Hard bounds ``|qdot_j| ≤ HOLD_RATE`` [rad/s] on the held joints, none (±inf) on the others.
+
+    Args:
+        n: the number of joints.
+    """
+
+    n: int = 0
+    _lower: np.ndarray = field(init=False, repr=False)
+    _upper: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._lower, self._upper = np.full(self.n, -np.inf), np.full(self.n, np.inf)
+
+    def hold(self, joints: np.ndarray) -> None:
+        """Hold the joints of indices ``joints`` (and only those) from the next solve on."""
+        self._lower.fill(-np.inf)
+        self._upper.fill(np.inf)
+        self._lower[joints], self._upper[joints] = -HOLD_RATE, HOLD_RATE
+
+    def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        return self._lower, self._upper
 
 
 def _own_joints(model: RobotModel, frames: tuple[str, ...]) -> list[np.ndarray]:
