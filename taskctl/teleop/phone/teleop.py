@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import secrets
 import sys
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -97,6 +98,7 @@ class PhoneTeleop:
         if sensorlogger:
             self.arms[""].push = SensorLoggerPush(self.arms[""].link)
         self.server: PhoneServer | None = None
+        self._print_lock = threading.Lock()
 
     @classmethod
     def from_args(
@@ -154,7 +156,8 @@ class PhoneTeleop:
         """The session's messages: printed and shown on every page."""
         for live in self.arms.values():
             live.link.message = message.splitlines()[0] if message else ""
-        print(message, flush=True)
+        with self._print_lock:  # (the loop's and the prompt's messages, one line each)
+            print(message, flush=True)
 
     def start(self, session: Session) -> None:
         """Listen and print each arm's URL and its QR code."""
