@@ -64,12 +64,19 @@ def _hold_for(phone: EmulatedPhone, seconds: float) -> None:
     phone.hold(False)
 
 
-def test_each_arm_moves_only_while_its_own_hold_is_pressed(rig: PhoneRig, phones: dict) -> None:
+@pytest.fixture(scope="module")
+def running(rig: PhoneRig, phones: dict[str, EmulatedPhone]) -> dict[str, EmulatedPhone]:
+    """Both pages started: sensors on, the session running (the second Start is "already running")."""
     links = {arm: rig.teleop.arms[arm].link for arm in ARMS}
     for arm, phone in phones.items():
-        phone.click("start")  # sensors on; the first one starts the session, the second is "already running"
+        phone.click("start")
         _wait(lambda phone=phone, arm=arm: f"{arm} arm" in phone.status() and "operator" in phone.status())
     _wait(lambda: rig.session.state.value == "running" and min(lk.received for lk in links.values()) > 30)
+    return phones
+
+
+def test_each_arm_moves_only_while_its_own_hold_is_pressed(rig: PhoneRig, running: dict) -> None:
+    phones = running
     since = time.monotonic()
     time.sleep(0.5)
     assert max(_moved(rig, since).values()) < 1e-9  # both phones turning, neither held: both arms still
@@ -85,8 +92,8 @@ def test_each_arm_moves_only_while_its_own_hold_is_pressed(rig: PhoneRig, phones
         assert rig.teleop.arms[arm].link.recorder.path.name == f"log.{arm}.imu.csv"
 
 
-def test_closing_one_page_holds_that_arm_and_the_other_keeps_moving(rig: PhoneRig, phones: dict) -> None:
-    left, right = phones["left"], phones["right"]
+def test_closing_one_page_holds_that_arm_and_the_other_keeps_moving(rig: PhoneRig, running: dict) -> None:
+    left, right = running["left"], running["right"]
     link = rig.teleop.arms["right"].link
     left.hold(True)
     right.hold(True)
