@@ -13,7 +13,7 @@ taskctl                                     mink
                                             (``v̄_ref``: ``FrameTarget.mean_twist``)
 ``Posture`` (gain g, weight w)              ``PostureTask`` (cost ``posture_cost·√w``, gain ``min(1, g·dt)``)
 ``MinJointVelocity`` + level damping        ``solve_ik``'s Tikhonov ``damping``: the tracking level's
-(uniform + singular, see ``Level``)          damping plus its singular damping (mink damps uniformly)
+(uniform + singular, see ``Level``)          damping plus ``UNIFORM_SINGULAR_DAMPING`` (mink damps uniformly)
 ``JointPositionLimits`` (gain g)            ``ConfigurationLimit`` (same gain)
 ``JointVelocityLimits`` (scale s)           ``VelocityLimit`` (``s·v_max`` per joint)
 ``JointLimitTask`` (safety band)            none: mink has no inequality tasks; the hard limits above apply
@@ -55,6 +55,10 @@ from tasks.safety import JointLimitTask, JointPositionLimits, JointVelocityLimit
 from tasks.tracking import FramePose, FramePoseSecondOrder, FrameTarget
 
 POSTURE_COST = 1e-2
+UNIFORM_SINGULAR_DAMPING = 2e-4
+"""What mink adds to the tracking level's damping [(rad/s)⁻²]: it damps uniformly, so it cannot take the
+stack's singular damping (1e-2, only near singular directions) without biasing every tick; 2e-4 uniform was
+as robust through the ``singularity`` scenario."""
 QP_SOLVER = "daqp"
 
 
@@ -134,7 +138,7 @@ class MinkSolver(Solver):
         self._damping = 1e-12
         for index, level in enumerate(stack.levels):
             for task, weight in level.tasks:
-                damping = level.damping + level.singular_damping  # (the most the level damps)
+                damping = level.damping + UNIFORM_SINGULAR_DAMPING
                 self._map_task(task, weight, index, damping, mj_model, posture_cost)
         if self._frame_task is None:
             raise ValueError("the stack has no frame-tracking task for mink to follow")

@@ -26,7 +26,7 @@ def standard_stack(
     margin: float = 0.1,
     limit_fraction: float = 0.5,
     damping: float | Sequence[float] = 2e-5,
-    singular_damping: float | Sequence[float] = 2e-4,
+    singular_damping: float | Sequence[float] = 1e-2,
     singular_threshold: float = 0.02,
     ordered: bool = False,
     collision: bool | None = None,
@@ -50,8 +50,11 @@ def standard_stack(
         singular_damping, singular_threshold: extra damping along the directions whose singular value is
             below the threshold (see :class:`taskctl.stack.Level`) [(rad/s)⁻²], [m/rad]. The defaults keep
             the HQP robust through the stretched-elbow singularity (with a uniform 1e-6 the ``singularity``
-            benchmark ended 84 mm off; with these, 3.9 mm) without biasing the tracking where the arm is
-            far from it (a uniform 2e-4, as robust, gave 0.39 mm RMS on ``retract``; these 0.31 mm).
+            benchmark ended 84 mm off; with these, 3.2 mm) without biasing the tracking where the arm is
+            far from it (a uniform 2e-4, as robust, gave 0.39 mm RMS on ``retract``; these 0.29 mm). Below
+            1e-2 the arm chattered at its velocity limits (±1.5 rad/s, tick by tick) when a target ran
+            out of reach across a singularity: 7 of 12 gentle sweeps from the neutral pose at 2e-4, and the
+            ``phone`` scenario's jerk RMS was 12 times this default's, for the same tracking error.
             With ``ordered`` frames, the tracking level's values apply to each tracking level.
         ordered: one tracking level per frame, in the order given, instead of one shared level.
         collision: add :class:`~tasks.SelfCollisionAvoidance` (default distances, the model's collision

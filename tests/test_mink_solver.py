@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from benchmarks.mink_solver import MinkSolver, arm_model, for_baxter
+from benchmarks.mink_solver import UNIFORM_SINGULAR_DAMPING, MinkSolver, arm_model, for_baxter
 from robots import baxter
 from taskctl.solution import Status
 from taskctl.stack import Stack
@@ -67,7 +67,7 @@ def test_solve_equals_a_direct_mink_call(model) -> None:
         mink.ConfigurationLimit(mj, gain=0.5),
         mink.VelocityLimit(mj, dict(zip(model.joint_names, model.v_max, strict=True))),
     ]
-    damping = stack.levels[1].damping + stack.levels[1].singular_damping  # the tracking level's, at most
+    damping = stack.levels[1].damping + UNIFORM_SINGULAR_DAMPING  # the tracking level's, and uniform
     expected = mink.solve_ik(configuration, [frame, posture], DT, "daqp", damping=damping, limits=limits)
     np.testing.assert_allclose(solution.qdot, expected, atol=1e-9)
 

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from robots import baxter
-from taskctl import HQP, RobotModel, Stack, State
+from taskctl import HQP, Controller, RobotModel, Stack, State
 from tasks import (
     FramePose,
     JointLimitTask,
@@ -60,3 +61,39 @@ def test_unknown_frames_and_task_names_are_rejected() -> None:
         standard_stack(ARM, "no_such_frame")
     with pytest.raises(KeyError, match="no task named"):
         standard_stack(ARM).task("FramePose[elbow]")
+
+
+def _largest_steps(singular_damping: float, linear: np.ndarray, angular: np.ndarray) -> np.ndarray:
+    """Per tick, the largest joint-velocity change [rad/s] of the HQP on the standard stack (closed loop,
+    kinematic) while the target sweeps from the neutral pose at a constant twist for 3 s (out of reach
+    before the end)."""
+    model = baxter.load("left")
+    stack = standard_stack(model, singular_damping=singular_damping)
+    controller = Controller(stack, HQP(stack), model, dt_nominal=0.01)
+    q = baxter.neutral()
+    model.update(q)
+    start = model.frame_pose("left_gripper")
+    task = stack.task("FramePose[left_gripper]")
+    previous, steps = np.zeros(model.nq), []
+    for k in range(300):
+        t = 0.01 * k
+        task.set_target(
+            pin.SE3(pin.exp3(angular * t) @ start.rotation, start.translation + linear * t),
+            np.concatenate([linear, angular]),
+        )
+        step = controller.step(q, t)
+        steps.append(np.abs(step.qdot - previous).max())
+        previous, q = step.qdot, step.q_next
+    return np.array(steps[1:])  # (after the onset)
+
+
+@pytest.mark.parametrize(
+    "linear, angular",
+    [([0.06, 0.0, 0.0], [0.0, 0.15, 0.0]), ([0.08, 0.0, 0.0], [0.0, 0.0, 0.3])],
+)
+def test_a_target_running_out_of_reach_does_not_make_the_arm_chatter(linear, angular) -> None:
+    # With the former singular damping (2e-4) these sweeps swung joints between ±1.5 rad/s tick by tick.
+    linear, angular = np.array(linear), np.array(angular)
+    assert (_largest_steps(2e-4, linear, angular) > 0.5).sum() > 50
+    steps = _largest_steps(1e-2, linear, angular)
+    assert (steps > 0.5).sum() <= 1 and steps.max() < 1.0  # (one step, where the arm meets its reach)
