@@ -112,25 +112,33 @@ def solve(
 
 
 @njit(cache=True)
-def _factor(H: np.ndarray, L: np.ndarray, J: np.ndarray) -> bool:
-    """Cholesky ``H = L·Lᵀ`` and ``J = L⁻ᵀ`` (upper triangular); False when H is not positive definite or
-    worse conditioned than :data:`CONDITION`."""
-    nv = H.shape[0]
+def cholesky(H: np.ndarray, L: np.ndarray) -> float:
+    """The lower Cholesky factor ``H = L·Lᵀ`` of a symmetric H into L (its lower triangle); returns the
+    ratio of the smallest to the largest squared pivot, 0 when H is not positive definite (or has NaN)."""
+    n = H.shape[0]
     smallest, largest = np.inf, 0.0
-    for j in range(nv):
+    for j in range(n):
         pivot = H[j, j]
         for k in range(j):
             pivot -= L[j, k] * L[j, k]
         if not pivot > 0.0:
-            return False
+            return 0.0
         smallest, largest = min(smallest, pivot), max(largest, pivot)
         L[j, j] = np.sqrt(pivot)
-        for i in range(j + 1, nv):
+        for i in range(j + 1, n):
             value = H[i, j]
             for k in range(j):
                 value -= L[i, k] * L[j, k]
             L[i, j] = value / L[j, j]
-    if not smallest >= CONDITION * largest:
+    return smallest / largest if n else 1.0
+
+
+@njit(cache=True)
+def _factor(H: np.ndarray, L: np.ndarray, J: np.ndarray) -> bool:
+    """Cholesky ``H = L·Lᵀ`` and ``J = L⁻ᵀ`` (upper triangular); False when H is not positive definite or
+    worse conditioned than :data:`CONDITION`."""
+    nv = H.shape[0]
+    if not cholesky(H, L) >= CONDITION:
         return False
     J[:, :] = 0.0
     for c in range(nv):  # column c of L⁻¹ (forward substitution) is row c of J = L⁻ᵀ

@@ -505,18 +505,8 @@ def _smallest_eigenvalue_bound(
                 value = H[i, j] - (damping if i == j else 0.0)
             M[i, j] = M[j, i] = value
     G, F = M[:k, :k], L[:k, :k]
-    for j in range(k):  # Cholesky G = F·Fᵀ
-        pivot = G[j, j]
-        for p in range(j):
-            pivot -= F[j, p] * F[j, p]
-        if not pivot > 0.0:
-            return 0.0
-        F[j, j] = np.sqrt(pivot)
-        for i in range(j + 1, k):
-            value = G[i, j]
-            for p in range(j):
-                value -= F[i, p] * F[j, p]
-            F[i, j] = value / F[j, j]
+    if not hqp_active_set.cholesky(G, F) > 0.0:  # G = F·Fᵀ
+        return 0.0
     trace = 0.0  # trace(G⁻¹) = ‖F⁻¹‖²_F, column by column of F⁻¹ (forward substitution)
     for column in range(k):
         for i in range(column, k):
@@ -595,18 +585,8 @@ def _cholesky_solve(H: np.ndarray, L: np.ndarray, rhs: np.ndarray, out: np.ndarr
     """``out = H⁻¹·rhs`` for a symmetric positive definite ``H`` (lower factor in ``L``); False when H is
     not positive definite (or has NaN entries)."""
     r = H.shape[0]
-    for j in range(r):
-        pivot = H[j, j]
-        for p in range(j):
-            pivot -= L[j, p] * L[j, p]
-        if not pivot > 0.0:
-            return False
-        L[j, j] = np.sqrt(pivot)
-        for i in range(j + 1, r):
-            value = H[i, j]
-            for p in range(j):
-                value -= L[i, p] * L[j, p]
-            L[i, j] = value / L[j, j]
+    if not hqp_active_set.cholesky(H, L) > 0.0:
+        return False
     for i in range(r):  # L·y = rhs
         value = rhs[i]
         for p in range(i):
