@@ -15,6 +15,7 @@ import aiohttp
 import numpy as np
 import pinocchio as pin
 import pytest
+from phone_cases import start_server
 
 from estimators import ImuSample, simulate_imu
 from robots import baxter
@@ -22,7 +23,7 @@ from taskctl.sinks import CallbackSink
 from taskctl.teleop import prompt
 from taskctl.teleop.bimanual import PairSource, right_arm_source
 from taskctl.teleop.hold import LIVE_SAMPLE_PERIOD
-from taskctl.teleop.phone.certs import ensure_certificate, server_context
+from taskctl.teleop.phone.certs import ensure_certificate
 from taskctl.teleop.phone.link import ImuRecorder, LivePhone, PhoneLink
 from taskctl.teleop.phone.server import PhoneServer
 from taskctl.teleop.phone.teleop import PhoneTeleop, imu_csv_path
@@ -47,16 +48,7 @@ def both() -> object:
 @pytest.fixture
 def served(certificate: tuple[Path, Path]) -> Iterator[tuple[PhoneServer, dict[str, PhoneLink], list[str]]]:
     links, commands = {"left": PhoneLink(), "right": PhoneLink()}, []
-    server = PhoneServer(
-        links,
-        TOKEN,
-        command=lambda line: commands.append(line) or "ok",
-        state=lambda: "idle",
-        ssl_context=server_context(*certificate),
-        port=0,
-        status_period=0.02,
-    )
-    server.start()
+    server = start_server(links, TOKEN, certificate, commands)
     yield server, links, commands
     server.stop()
 

@@ -10,6 +10,7 @@ from collections.abc import Iterator
 import numpy as np
 import pinocchio as pin
 import pytest
+from phone_cases import wait_for
 from scipy.spatial.transform import Rotation
 
 from robots import baxter
@@ -20,6 +21,7 @@ from taskctl.teleop.sources import EE_FRAME, Replay
 pytestmark = [
     pytest.mark.slow,
     pytest.mark.skipif(browser_missing() is not None, reason=str(browser_missing())),
+    pytest.mark.xdist_group("browser"),  # (one worker: the tests share one session and browser, in order)
 ]
 
 FLAT = np.array([1.0, 0.0, 0.0, 0.0])  # lying flat, screen up
@@ -42,13 +44,6 @@ def phone(rig: PhoneRig) -> Iterator[EmulatedPhone]:
     phone.close()
 
 
-def _wait(condition: object, timeout: float = 10.0) -> None:
-    end = time.monotonic() + timeout
-    while not condition():  # type: ignore[operator]
-        assert time.monotonic() < end, "timed out"
-        time.sleep(0.02)
-
-
 def _imu_rows(rig: PhoneRig) -> np.ndarray:
     lines = rig.imu_path.read_text().splitlines()[1:] if rig.imu_path.exists() else []
     rows = [[float(v) for v in line.split(",")] for line in lines if line.count(",") == 11]
@@ -69,7 +64,7 @@ def test_emulated_motion_reaches_the_estimator_in_project_units_and_axes(
     quat = Rotation.from_euler("z", 30, degrees=True).as_quat()[[3, 0, 1, 2]]
     phone.set_motion(accel, gyro, quat)
     phone.click("start")
-    _wait(lambda: rig.session.state.value == "running" and len(_imu_rows(rig)) > 30)
+    wait_for(lambda: rig.session.state.value == "running" and len(_imu_rows(rig)) > 30)
     last = _imu_rows(rig)[-10:]  # t, gx, gy, gz, ax, ay, az, qw, qx, qy, qz, hold: what the pipeline got
     np.testing.assert_allclose(last[:, 1:4], np.tile(gyro, (10, 1)), atol=np.radians(0.1))  # 0.1 deg/s steps
     np.testing.assert_allclose(last[:, 4:7], np.tile(accel, (10, 1)), atol=1e-9)
@@ -94,10 +89,10 @@ def test_malformed_flood_is_counted_and_moves_nothing(rig: PhoneRig, phone: Emul
         "for (let i = 0; i < 300; i++) taskctlPhone.state.ws.send(bad[i % bad.length]);",
         ["{", "[1]", '{"type": "imu", "s": [[1e99, NaN]]}', '{"type": "cmd", "cmd": 1}'],
     )
-    _wait(lambda: sum(rig.teleop.link.drops.values()) >= dropped + 300)
+    wait_for(lambda: sum(rig.teleop.link.drops.values()) >= dropped + 300)
     time.sleep(0.3)
     assert np.ptp(rig.probe.q_at(since), axis=0).max() < 1e-12  # not held and never moved: held exactly
-    _wait(lambda: "dropped 300" in phone.status() or "dropped 3" in phone.status())  # shown on the page
+    wait_for(lambda: "dropped 300" in phone.status() or "dropped 3" in phone.status())  # shown on the page
 
 
 def test_missing_or_wrong_token_gets_403_and_the_robot_stays(rig: PhoneRig, phone: EmulatedPhone) -> None:
@@ -155,7 +150,7 @@ def test_closing_the_page_holds_the_robot_within_the_deadman(rig: PhoneRig, phon
     phone.screenshot(os.environ.get("TASKCTL_PHONE_SCREENSHOT", str(rig.log_path.with_name("phone.png"))))
     phone.open("about:blank")  # the page is gone (hold still "pressed" when it went)
     closed = time.monotonic()
-    _wait(lambda: rig.teleop.link.stalled, timeout=2.0)
+    wait_for(lambda: rig.teleop.link.stalled, timeout=2.0)
     time.sleep(0.5)
     held = rig.probe.q_at(closed + rig.teleop.deadman + 0.05)  # from one tick after the deadman on
     assert len(held) > 5 and np.ptp(held, axis=0).max() < 1e-12  # held exactly, position and all
@@ -164,11 +159,11 @@ def test_closing_the_page_holds_the_robot_within_the_deadman(rig: PhoneRig, phon
     phone.set_motion(GRAVITY_UP, np.array([0.0, 0.0, 0.5]), FLAT)
     since = time.monotonic()
     phone.click("start")  # streams again ("already running")
-    _wait(lambda: "operator" in phone.status())
+    wait_for(lambda: "operator" in phone.status())
     time.sleep(0.5)
     assert rig.teleop.link.stalled and np.ptp(rig.probe.q_at(since), axis=0).max() < 1e-12
     phone.hold(True)
-    _wait(lambda: not rig.teleop.link.stalled, timeout=3.0)
+    wait_for(lambda: not rig.teleop.link.stalled, timeout=3.0)
     time.sleep(0.3)
     phone.hold(False)
     assert np.ptp(rig.probe.q_at(since), axis=0).max() > 1e-3

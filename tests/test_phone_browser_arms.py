@@ -9,12 +9,14 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
+from phone_cases import wait_for
 
 from taskctl.teleop.phone.browser import EmulatedPhone, PhoneRig, browser_missing
 
 pytestmark = [
     pytest.mark.slow,
     pytest.mark.skipif(browser_missing() is not None, reason=str(browser_missing())),
+    pytest.mark.xdist_group("browser"),  # (one worker: the tests share one session and browser, in order)
 ]
 
 FLAT = np.array([1.0, 0.0, 0.0, 0.0])
@@ -44,13 +46,6 @@ def phones(rig: PhoneRig) -> Iterator[dict[str, EmulatedPhone]]:
             phone.close()
 
 
-def _wait(condition: object, timeout: float = 10.0) -> None:
-    end = time.monotonic() + timeout
-    while not condition():  # type: ignore[operator]
-        assert time.monotonic() < end, "timed out"
-        time.sleep(0.02)
-
-
 def _moved(rig: PhoneRig, since: float) -> dict[str, float]:
     """Per arm, the largest range of a commanded joint after monotonic time ``since`` [rad]."""
     q = rig.probe.q_at(since)
@@ -70,8 +65,8 @@ def running(rig: PhoneRig, phones: dict[str, EmulatedPhone]) -> dict[str, Emulat
     links = {arm: rig.teleop.arms[arm].link for arm in ARMS}
     for arm, phone in phones.items():
         phone.click("start")
-        _wait(lambda phone=phone, arm=arm: f"{arm} arm" in phone.status() and "operator" in phone.status())
-    _wait(lambda: rig.session.state.value == "running" and min(lk.received for lk in links.values()) > 30)
+        wait_for(lambda phone=phone, arm=arm: f"{arm} arm" in phone.status() and "operator" in phone.status())
+    wait_for(lambda: rig.session.state.value == "running" and min(lk.received for lk in links.values()) > 30)
     return phones
 
 
@@ -100,7 +95,7 @@ def test_closing_one_page_holds_that_arm_and_the_other_keeps_moving(rig: PhoneRi
     time.sleep(0.6)
     assert min(_moved(rig, time.monotonic() - 0.3).values()) > 1e-3  # both moving
     right.open("about:blank")  # the right page goes, its hold still pressed
-    _wait(lambda: link.stalled, timeout=3.0)
+    wait_for(lambda: link.stalled, timeout=3.0)
     stalled = time.monotonic()
     time.sleep(0.6)
     moved = _moved(rig, stalled + 0.05)  # (from a tick after the stall)
@@ -112,12 +107,12 @@ def test_closing_one_page_holds_that_arm_and_the_other_keeps_moving(rig: PhoneRi
     right.open(rig.teleop.url_for("right"))  # back: the page says its arm is held until a new press
     right.set_motion(GRAVITY_UP, TURNING, FLAT)
     right.click("start")
-    _wait(lambda: "right arm" in right.status() and "stalled" in right.status())
+    wait_for(lambda: "right arm" in right.status() and "stalled" in right.status())
     since = time.monotonic()
     time.sleep(0.4)
     assert _moved(rig, since)["right"] == 0.0 and link.stalled
     right.hold(True)
-    _wait(lambda: not link.stalled, timeout=3.0)
+    wait_for(lambda: not link.stalled, timeout=3.0)
     time.sleep(0.4)
     right.hold(False)
     assert _moved(rig, since)["right"] > 1e-3

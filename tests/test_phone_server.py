@@ -9,8 +9,9 @@ from pathlib import Path
 
 import aiohttp
 import pytest
+from phone_cases import start_server
 
-from taskctl.teleop.phone.certs import ensure_certificate, server_context
+from taskctl.teleop.phone.certs import ensure_certificate
 from taskctl.teleop.phone.link import PhoneLink
 from taskctl.teleop.phone.protocol import MAX_MESSAGE_BYTES
 from taskctl.teleop.phone.server import PhoneServer
@@ -27,16 +28,7 @@ def certificate(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 @pytest.fixture
 def served(certificate: tuple[Path, Path]) -> Iterator[tuple[PhoneServer, PhoneLink, list[str]]]:
     link, commands = PhoneLink(), []
-    server = PhoneServer(
-        link,
-        TOKEN,
-        command=lambda line: commands.append(line) or "ok",
-        state=lambda: "idle",
-        ssl_context=server_context(*certificate),
-        port=0,
-        status_period=0.02,
-    )
-    server.start()
+    server = start_server(link, TOKEN, certificate, commands)
     yield server, link, commands
     server.stop()
 
