@@ -35,9 +35,25 @@ class SelfCollisionAvoidance(Constraint):
     (the velocity damper: approach at ``ξ`` [m/s] at the influence distance ``d_i``, slowing to 0 at the
     security distance ``d_s``, and separation at up to ``ξ·(d_s − d)/(d_i − d_s)`` below it). Rows: one per
     pair closer than ``d_i``, nearest first (none when every pair is farther); ``upper`` is +inf.
-    ``activation`` is the raised cosine of ``(d_i − d)/(d_i − d_s)``: 0 at ``d_i``, 1 at ``d_s`` and below, so
-    a solver that blends rows by activation (iCAT) takes them in without a jump. ``reference`` is
+    ``activation`` ``a`` is the raised cosine of ``(d_i − d)/(d_i − d_s)``: 0 at ``d_i``, 1 at ``d_s`` and
+    below, so a solver that blends rows by activation (iCAT) takes them in without a jump. ``reference`` is
     ``max(lower, 0)``: 0 in the influence band (stop approaching), the push-back rate below ``d_s``.
+
+    Smooth entry: a row that appeared with the bound ``−ξ`` while the pair approaches faster than ``ξ``
+    would cut the approach at once, a step in ``qdot`` in every solver that holds the bound (HQP, the
+    pose followers). So the bound is relaxed near ``d_i``, with the entry speed ``v_e ≥ ξ`` and the plain
+    distance ``d_p`` in ``[d_s, d_i)``::
+
+        lower = −ξ (d − d_s)/(d_i − d_s) − (v_e − ξ)·sin²(π/2 · max(d − d_p, 0)/(d_i − d_p))
+
+    It is ``−v_e`` at ``d_i`` (a pair approaching slower than ``v_e`` enters with an inactive row), rises
+    continuously (C¹ in ``d``) as the pair closes in, and is the plain damper at and below ``d_p``, so the
+    last part of the approach to ``d_s`` is as before (with ``d_p = d_s`` and ``v_e`` = 1 m/s, the servos'
+    lag of the simulated Baxter carried the arm 1.6 mm inside ``d_s``). As ``sin² y ≤ y``, one tick ``dt``
+    on the bound cannot carry a pair past ``d_s`` (to first order) while
+    ``ξ·dt/(d_i − d_s) + (π/2)(v_e − ξ)·dt/(d_i − d_p) ≤ 1`` (the defaults at 100 Hz: ``v_e`` up to
+    2 m/s). ``v_e = ξ`` gives the plain damper everywhere (the hard entry). ``activation`` (iCAT's blend)
+    is not changed by this.
 
     A broad phase skips pairs whose bounding spheres (of each shape's local AABB) are ``d_i`` or more apart;
     the others go to coal's exact distance (negative: penetration depth). A non-finite distance or witness
@@ -54,6 +70,12 @@ class SelfCollisionAvoidance(Constraint):
         approach_speed: ``ξ`` [m/s], positive. The default keeps the simulated Baxter (position servos)
             outside ``d_s`` on the ``self-collision`` benchmark: the faster the approach, the deeper the
             servos' lag carries the arm past the commanded stop (0.3 m/s: 9.93 mm of the 10; 0.8: 7.2 mm).
+        entry_speed: ``v_e`` [m/s], at least ``approach_speed``: the approach speed the bound admits at
+            ``d_i`` (see above). The default is above the gripper speeds of the benchmarks (up to about
+            0.65 m/s) and within the one-tick limit.
+        plain_distance: ``d_p`` [m] in ``[d_s, d_i)``, below which the bound is the plain damper; None
+            (default): a quarter into the band, ``d_s + (d_i − d_s)/4`` (20 mm with the default distances,
+            which keep ``d_s`` on ``self-collision`` in physics).
 
     Raises:
         ValueError: on bad distances, a model without collision geometry, or no pair left;
@@ -65,6 +87,8 @@ class SelfCollisionAvoidance(Constraint):
     security_distance: float = 0.01
     influence_distance: float = 0.05
     approach_speed: float = 0.15
+    entry_speed: float = 0.8
+    plain_distance: float | None = None
     _geometry: pin.GeometryModel = field(init=False, repr=False)
     _data: pin.GeometryData = field(init=False, repr=False)
     _broad: _BroadPhase = field(init=False, repr=False)
@@ -77,6 +101,12 @@ class SelfCollisionAvoidance(Constraint):
             raise ValueError(f"need 0 <= security_distance < influence_distance, got {d_s}, {d_i}")
         if not (np.isfinite(xi) and xi > 0.0):
             raise ValueError(f"approach_speed must be positive and finite, got {xi}")
+        if not (np.isfinite(self.entry_speed) and self.entry_speed >= xi):
+            raise ValueError(f"entry_speed must be finite and >= approach_speed {xi}, got {self.entry_speed}")
+        if self.plain_distance is None:
+            self.plain_distance = d_s + 0.25 * (d_i - d_s)
+        if not (np.isfinite(self.plain_distance) and d_s <= self.plain_distance < d_i):
+            raise ValueError(f"need security <= plain < influence distance, got plain {self.plain_distance}")
         source = self.model.collision_model
         if source is None:
             raise ValueError(f"{self.model.name} has no collision_model")
@@ -113,9 +143,18 @@ class SelfCollisionAvoidance(Constraint):
         joints = self._broad.pair_joints[candidates]
         J = self.model.data.J.reshape(6, -1)  # (a 1-joint model's is given as a vector)
         gains = (self.security_distance, self.influence_distance, self.approach_speed)
-        A, lower, activation = _damper_rows(J, joints, self._broad.support, d, normal, p_a, p_b, *gains)
+        entry = (self.entry_speed, self.plain_distance)
+        A, lower, activation = _damper_rows(
+            J, joints, self._broad.support, d, normal, p_a, p_b, *gains, *entry
+        )
         upper = np.full(lower.size, np.inf)
         return Rows(A, lower, upper, activation, np.maximum(lower, 0.0), jacobian=A)
+
+    def bound(self, d: float) -> float:
+        """The lower bound [m/s] of a pair's row at distance ``d`` [m] (the relaxed damper, see above; a row
+        exists only below ``d_i``)."""
+        d_s, d_i, xi = self.security_distance, self.influence_distance, self.approach_speed
+        return float(_bound(float(d), d_s, d_i, xi, self.entry_speed, self.plain_distance))
 
     def distances(
         self, state: State, below: float = np.inf
@@ -309,12 +348,15 @@ def _damper_rows(
     d_s: float,
     d_i: float,
     xi: float,
+    v_e: float,
+    d_p: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(A, lower, activation)`` of the pairs closer than ``d_i``, nearest first (compiled: it runs at every
     tick). Row i of ``A`` is ``normalᵢᵀ(J_b(p_b) − J_a(p_a))``, where ``J`` (6×n, ``[linear; angular]``) is
     the world-frame (spatial, at the world origin) Jacobian of ``computeJointJacobians``: the velocity of a
     point ``p`` moved by joint j is ``[I, −[p]ₓ]·J·qdot`` over the columns of j's support (``support[j]``),
-    and ``normalᵀ[I, −[p]ₓ] = [normal; p × normal]ᵀ``. ``joints[i]``: the joints moving a and b."""
+    and ``normalᵀ[I, −[p]ₓ] = [normal; p × normal]ᵀ``. ``joints[i]``: the joints moving a and b; ``lower``
+    is the relaxed damper of :class:`SelfCollisionAvoidance` (entry speed ``v_e``, plain distance ``d_p``)."""
     order = np.argsort(d)
     m = 0
     while m < d.shape[0] and d[order[m]] < d_i:
@@ -338,10 +380,17 @@ def _damper_rows(
                 v_a += w[0, r] * J[r, c]
                 v_b += w[1, r] * J[r, c]
             A[row, c] = v_b * support[b, c] - v_a * support[a, c]
-        lower[row] = -xi * (d[i] - d_s) / (d_i - d_s)
         depth = min(max((d_i - d[i]) / (d_i - d_s), 0.0), 1.0)
         activation[row] = 0.5 - 0.5 * np.cos(np.pi * depth)
+        lower[row] = _bound(d[i], d_s, d_i, xi, v_e, d_p)
     return A, lower, activation
+
+
+@njit(cache=True)
+def _bound(d: float, d_s: float, d_i: float, xi: float, v_e: float, d_p: float) -> float:
+    """The relaxed damper's lower bound [m/s] at distance ``d`` [m] (see :class:`SelfCollisionAvoidance`)."""
+    entry = min(max((d - d_p) / (d_i - d_p), 0.0), 1.0)
+    return -xi * (d - d_s) / (d_i - d_s) - (v_e - xi) * np.sin(0.5 * np.pi * entry) ** 2
 
 
 def _pair_indices(

@@ -158,13 +158,17 @@ def test_sphere_pair_matches_the_analytic_distance_and_rate(theta: float) -> Non
     assert rows.m == 1
     assert task.distances(state(model, q))[1][0] == pytest.approx(d, abs=1e-9)
     assert rows.A[0, 0] == pytest.approx(rate, abs=1e-9)
-    assert rows.lower[0] == pytest.approx(-0.2 * (d - 0.05) / (1.0 - 0.05), abs=1e-9)
+    plain = 0.05 + 0.95 / 4  # (the default plain distance: a quarter into the band)
+    relaxed = (0.8 - 0.2) * np.sin(np.pi / 2 * max(d - plain, 0.0) / (1.0 - plain)) ** 2  # (v_e = 0.8 m/s)
+    assert rows.lower[0] == pytest.approx(-0.2 * (d - 0.05) / (1.0 - 0.05) - relaxed, abs=1e-9)
     assert rows.upper[0] == np.inf
 
 
 def test_rows_only_inside_the_influence_distance_with_a_rising_activation() -> None:
     model = sphere_model()
-    task = SelfCollisionAvoidance(model, security_distance=0.02, influence_distance=0.1, approach_speed=0.3)
+    task = SelfCollisionAvoidance(
+        model, security_distance=0.02, influence_distance=0.1, approach_speed=0.3, entry_speed=0.3
+    )  # (the plain damper: no relaxation at entry)
     # Distance as a function of theta (sphere gap): sweep from far to penetrating.
     seen = []
     for theta in np.linspace(0.0, 0.9, 200):
@@ -323,3 +327,87 @@ def test_a_penetration_shows_in_physics_and_is_counted() -> None:
     assert -0.005 < sim.self_distance < 0.0  # resting on the contacts (the impact went deeper)
     measured, _ = sim.read()
     assert np.abs(measured - q).max() > 0.05  # held off the commanded pose by the contact
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.floats(0.0, 0.05),
+    st.floats(0.005, 0.1),
+    st.floats(0.0, 1.0),
+    st.floats(0.05, 0.5),
+    st.floats(0.0, 2.0),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 1.0),
+)
+def test_the_entry_bound_is_continuous_and_the_plain_damper_below_d_p(
+    d_s: float, band: float, plain: float, xi: float, extra: float, u: float, w: float
+) -> None:
+    """The bound is Lipschitz in d (constant ``ξ/(d_i − d_s) + (π/2)(v_e − ξ)/(d_i − d_p)``) up to d_i, where
+    it meets ``−v_e`` (a row appearing there is inactive for slower approaches); it never exceeds the plain
+    damper and equals it at and below d_p."""
+    d_i = d_s + band
+    task = SelfCollisionAvoidance(
+        LEFT, security_distance=d_s, influence_distance=d_i, approach_speed=xi,
+        entry_speed=xi + extra, plain_distance=d_s + 0.99 * plain * band,
+    )  # fmt: skip
+    d_p, v_e = task.plain_distance, task.entry_speed
+    lipschitz = xi / band + 0.5 * np.pi * (v_e - xi) / (d_i - d_p)
+    a, b = d_i * u, d_i * w
+    assert abs(task.bound(a) - task.bound(b)) <= lipschitz * abs(a - b) + 1e-12
+    assert task.bound(d_i) == pytest.approx(-v_e, abs=1e-12)
+    assert abs(task.bound(d_i - 1e-9) + v_e) <= lipschitz * 1e-9 + 1e-12
+    damper = -xi * (a - d_s) / (d_i - d_s)  # (as the task computes it: exact equality below)
+    assert task.bound(a) <= damper + 1e-12
+    if a <= d_p:
+        assert task.bound(a) == damper
+
+
+@pytest.mark.parametrize("theta", [0.51, 0.54, 0.6])
+def test_rows_at_or_below_the_plain_distance_are_the_original_damper(theta: float) -> None:
+    """Near the post (below d_p = 20 mm, and below d_s = 10 mm) the smooth task's rows are exactly those of
+    the plain damper (``entry_speed = approach_speed``)."""
+    model = sphere_model()
+    s = state(model, np.array([theta]))
+    smooth, hard = SelfCollisionAvoidance(model), SelfCollisionAvoidance(model, entry_speed=0.15)
+    assert smooth.distances(s)[1][0] <= smooth.plain_distance
+    new, old = smooth.rows(s), hard.rows(s)
+    for field in ("A", "lower", "upper", "activation", "reference"):
+        np.testing.assert_array_equal(getattr(new, field), getattr(old, field))
+
+
+def approach(entry_speed: float) -> tuple[np.ndarray, np.ndarray]:
+    """The spinner driven at its speed limit (1 rad/s: the ball at 0.5 m/s) into the post by a posture task
+    under the collision level, HQP closed loop at 100 Hz: the commands (rad/s) and distances (m)."""
+    model = sphere_model()
+    task = SelfCollisionAvoidance(model, entry_speed=entry_speed)
+    stack = Stack([[task], [Posture(np.array([1.2]), gain=50.0)]], limits=[JointVelocityLimits()])
+    solver, q, qdot = HQP(stack), np.array([0.0]), np.zeros(1)
+    commands, distances = [], []
+    for k in range(80):
+        s = State(model, q, qdot, 0.01, t=0.01 * k)
+        model.update(q)
+        distances.append(task.distances(s)[1][0])
+        solution = solver.solve(s)
+        assert solution.ok
+        qdot = solution.qdot
+        commands.append(qdot[0])
+        q = q + 0.01 * qdot
+    return np.array(commands), np.array(distances)
+
+
+def test_hqp_takes_a_fast_pair_in_without_a_step() -> None:
+    """Entering d_i at about 0.35 m/s (over twice ξ): with the plain damper the HQP's command drops at once
+    by more than half the speed limit; with the smooth entry the command follows the bound (``q̇ = lower/A``
+    once it binds), which a tick moves by at most its Lipschitz constant L times the tick's distance change
+    ``|A|·q̇·dt``: so no step exceeds ``L·1 rad/s·dt`` (0.38 rad/s; to first order in the change of A).
+    Both keep d_s."""
+    task = SelfCollisionAvoidance(sphere_model())
+    lipschitz = 0.15 / 0.04 + 0.5 * np.pi * (task.entry_speed - 0.15) / (0.05 - task.plain_distance)
+    smooth, d_smooth = approach(task.entry_speed)
+    hard, d_hard = approach(0.15)
+    entered = int(np.argmax(d_hard < 0.05))
+    assert (d_hard[entered - 1] - d_hard[entered]) / 0.01 > 0.3  # (approaching at over 2ξ)
+    assert np.abs(np.diff(hard)).max() > 0.5
+    step_bound = lipschitz * 1.0 * 0.01
+    assert np.abs(np.diff(smooth)).max() <= step_bound < 0.5
+    assert d_smooth.min() >= 0.01 - 1e-6 and d_hard.min() >= 0.01 - 1e-6
