@@ -1,4 +1,5 @@
-"""Transitions: the joint-velocity step and the jerk a clutch or an orientation switch causes, ramped or hard.
+"""Transitions: the joint-velocity step and the jerk of a clutch or orientation switch (ramped or hard) and of
+a collision pair's entry (smooth or hard rows).
 
 The left gripper follows a :class:`Sweep` from the neutral pose (6 cm/s up while turning at 0.15 rad/s
 about the base x axis, both reached with a smooth 1 s onset; the standard stack, the
@@ -8,6 +9,12 @@ releases a part of the pose (``clutch off`` or ``orientation off``: it holds) an
 centred on it: the largest joint-velocity step ``max_k ‖q̇_k − q̇_{k−1}‖∞`` [rad/s] and the RMS over the
 ticks of the jerk norm ``‖(q̇_{k+1} − 2q̇_k + q̇_{k−1})/dt²‖₂`` [rad/s³], with the session's ramp
 (``transition`` s) and with a hard switch (0 s).
+
+Collision entry: the left gripper's pose along a joint path from ``READY`` into the torso (the
+``self-collision`` scenario's first segment, in ``ENTRY_SEGMENT`` s): a finger enters the influence distance
+approaching at about 0.63 m/s, four times ``ξ``. The same measures over the window centred on the first
+command solved with the pair inside ``d_i``, with the standard stack's ``SelfCollisionAvoidance`` (smooth
+entry) and with its plain damper rows (``entry_speed = approach_speed``: the hard entry).
 """
 
 from __future__ import annotations
@@ -18,16 +25,24 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pinocchio as pin
 
+from benchmarks.paths import JointPathReference
+from benchmarks.scenarios import INTO_TORSO, READY, configuration
 from robots import baxter
 from taskctl.reference import Reference
 from taskctl.sinks import CallbackSink
+from taskctl.task import State
 from taskctl.teleop.session import Session
 from taskctl.teleop.tracker import ControllerTracker
 from taskctl.transition import DEFAULT_DURATION, Ramp
+from tasks.collision import SelfCollisionAvoidance
+from tasks.standard import standard_stack
 
 RATE_HZ = 100.0
 #: The switches measured: (session command part, first switch time [s]); the second comes ``gap`` later.
 SWITCHES = (("clutch", 2.0), ("orientation", 2.0))
+#: The collision entry's joint path segment time [s] (from ``READY`` into the torso).
+ENTRY_SEGMENT = 1.5
+ENTRY = "collision entry"
 
 
 class Sweep:
@@ -65,12 +80,14 @@ class Sweep:
 
 @dataclass(frozen=True)
 class SwitchMeasure:
-    """One switch: the largest joint-velocity step [rad/s] and the jerk RMS [rad/s³] around it."""
+    """One switch: the largest joint-velocity step [rad/s] and the jerk RMS [rad/s³] around it; ``smooth``:
+    ramped over ``duration`` s (a switch) or the smooth rows (a collision entry, ``duration`` 0)."""
 
     switch: str
     duration: float
     max_step: float
     jerk_rms: float
+    smooth: bool
 
 
 def run_switches(
@@ -96,24 +113,58 @@ def run_switches(
             session.command(f"{part} {switch_ticks[k]}")
         session.tick(k * dt)
     qdot = np.array(qdots)
+    return [
+        SwitchMeasure(f"{part} {state}", duration, *_around(qdot, k, window), smooth=duration > 0)
+        for k, state in sorted(switch_ticks.items())
+    ]
+
+
+def run_entry(
+    solver: str, smooth: bool, segment: float = ENTRY_SEGMENT, window: float = 0.5
+) -> SwitchMeasure:
+    """The collision entry (see the module docstring) with the smooth or the hard rows; its measures."""
+    model = baxter.load()
+    stack = standard_stack(model)
+    task = stack.task("SelfCollisionAvoidance")
+    if not smooth:
+        hard = SelfCollisionAvoidance(model, entry_speed=task.approach_speed)
+        stack = stack.replaced(task.name, hard)
+    qs: list[np.ndarray] = []
+    qdots: list[np.ndarray] = []
+    sink = CallbackSink(model, lambda q, qdot, t: (qs.append(q), qdots.append(qdot)))
+    tracker = ControllerTracker(model, solver, period=1.0 / RATE_HZ, stack=stack)
+    q0 = configuration(model, READY)
+    path = JointPathReference(model, "left_gripper", [q0, configuration(model, INTO_TORSO)], segment)
+    session = Session(model, tracker, sink, lambda _: path, q0)
+    session.command("start")
+    qs.clear()
+    qdots.clear()  # (the reset's zero command)
+    for k in range(round(path.duration * RATE_HZ)):
+        session.tick(k / RATE_HZ)
+    d_i, dt = task.influence_distance, 1.0 / RATE_HZ
+    inside = [len(task.distances(State(model, q, q * 0.0, dt), d_i)[0]) > 0 for q in qs]
+    if not any(inside):
+        raise RuntimeError(f"{solver}: the collision entry never came within {task.influence_distance} m")
+    entered = inside.index(True) + 1  # (the first command solved from a configuration inside d_i)
+    return SwitchMeasure(ENTRY, 0.0, *_around(np.array(qdots), entered, window), smooth=smooth)
+
+
+def _around(qdot: np.ndarray, k: int, window: float) -> tuple[float, float]:
+    """The largest step ``‖q̇_j − q̇_{j−1}‖∞`` [rad/s] and the jerk RMS [rad/s³] of the commands ``qdot`` (one
+    row per tick at :data:`RATE_HZ`) over the ``window`` [s] centred on tick ``k``."""
     half = round(window / 2 * RATE_HZ)
-    measures = []
-    for k, state in sorted(switch_ticks.items()):
-        segment = qdot[max(k - half - 1, 0) : k + half + 1]
-        steps = np.abs(np.diff(segment, axis=0)).max()
-        jerk = np.linalg.norm(np.diff(segment, n=2, axis=0), axis=1) / dt**2
-        measures.append(
-            SwitchMeasure(f"{part} {state}", duration, float(steps), float(np.sqrt(np.mean(jerk**2))))
-        )
-    return measures
+    segment = qdot[max(k - half - 1, 0) : k + half + 1]
+    jerk = np.linalg.norm(np.diff(segment, n=2, axis=0), axis=1) * RATE_HZ**2
+    return float(np.abs(np.diff(segment, axis=0)).max()), float(np.sqrt(np.mean(jerk**2)))
 
 
 def measure(solver: str = "hqp", duration: float = DEFAULT_DURATION) -> list[SwitchMeasure]:
-    """Every switch of :data:`SWITCHES`, ramped over ``duration`` s and hard, for ``solver``."""
+    """Every switch of :data:`SWITCHES`, ramped over ``duration`` s and hard, and the collision entry, smooth
+    and hard, for ``solver``."""
     out = []
     for part, t_off in SWITCHES:
         out += run_switches(solver, part, duration, t_off) + run_switches(solver, part, 0.0, t_off)
-    return out
+    return [*out, run_entry(solver, True), run_entry(solver, False)]
 
 
 def section(solvers: list[str], duration: float = DEFAULT_DURATION) -> tuple[str, list[dict]]:
@@ -121,22 +172,23 @@ def section(solvers: list[str], duration: float = DEFAULT_DURATION) -> tuple[str
     rows = {solver: measure(solver, duration) for solver in solvers}
     records = [{"solver": solver, **asdict(m)} for solver, measures in rows.items() for m in measures]
     intro = (
-        "\n## transitions\n\nA clutch and an orientation switch mid-sweep (`benchmarks/transitions.py`): "
-        f"the largest joint-velocity step and the jerk RMS in the 0.5 s around each switch, ramped over "
-        f"{duration:g} s vs a hard switch.\n\n"
+        "\n## transitions\n\nA clutch and an orientation switch mid-sweep, and a collision pair entering its "
+        "influence distance faster than ξ (`benchmarks/transitions.py`): the largest joint-velocity step and "
+        f"the jerk RMS in the 0.5 s around each, ramped over {duration:g} s vs a hard switch, and with the "
+        "smooth vs the plain damper rows.\n\n"
     )
     return intro + format_table(rows) + "\n", records
 
 
 def format_table(rows: dict[str, list[SwitchMeasure]]) -> str:
-    """Markdown table: per solver and switch, max step and jerk RMS, ramped vs hard."""
+    """Markdown table: per solver and switch, max step and jerk RMS, smooth (ramped) vs hard."""
     lines = [
-        "| solver | switch | max q̇ step ramped [rad/s] | hard | jerk RMS ramped [rad/s³] | hard |",
+        "| solver | switch | max q̇ step smooth [rad/s] | hard | jerk RMS smooth [rad/s³] | hard |",
         "|---|---|---|---|---|---|",
     ]
     for solver, measures in rows.items():
-        ramped = [m for m in measures if m.duration > 0]
-        hard = {m.switch: m for m in measures if m.duration == 0}
+        ramped = [m for m in measures if m.smooth]
+        hard = {m.switch: m for m in measures if not m.smooth}
         for m in ramped:
             h = hard[m.switch]
             steps = f"{m.max_step:.4f} | {h.max_step:.4f}"

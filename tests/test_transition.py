@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from benchmarks.transitions import Sweep, run_switches
+from benchmarks.transitions import ENTRY, Sweep, run_entry, run_switches
 from robots import baxter
 from taskctl.controller import Controller
 from taskctl.reference import Reference
@@ -173,6 +173,15 @@ def test_session_switches_have_no_velocity_step(solver: str, part: str) -> None:
         assert r.max_step < 0.4 * h.max_step and r.jerk_rms < 0.3 * h.jerk_rms
 
 
+def test_collision_entry_smooth_rows_halve_the_hqp_step() -> None:
+    """A finger entering d_i at about 4ξ: the plain damper rows step the HQP's command by over 1 rad/s; the
+    smooth rows by under half that, with half the jerk."""
+    smooth, hard = run_entry("hqp", True), run_entry("hqp", False)
+    assert smooth.switch == hard.switch == ENTRY and smooth.smooth and not hard.smooth
+    assert hard.max_step > 1.0
+    assert smooth.max_step < 0.5 * hard.max_step and smooth.jerk_rms < 0.5 * hard.jerk_rms
+
+
 @pytest.mark.slow
 def test_bench_track_writes_the_transitions_section(tmp_path) -> None:  # noqa: ANN001
     import json
@@ -184,5 +193,6 @@ def test_bench_track_writes_the_transitions_section(tmp_path) -> None:  # noqa: 
     report = (tmp_path / "report.md").read_text()
     assert "## transitions" in report and "| icat | clutch off |" in report
     records = json.loads((tmp_path / "results.json").read_text())["transitions"]
-    assert {r["switch"] for r in records} == {"clutch off", "clutch on", "orientation off", "orientation on"}
-    assert {r["duration"] for r in records} == {0.0, 0.3}
+    switches = {"clutch off", "clutch on", "orientation off", "orientation on"}
+    assert {r["switch"] for r in records} == {*switches, ENTRY} and "| icat | collision entry |" in report
+    assert {(r["duration"], r["smooth"]) for r in records} == {(0.0, False), (0.3, True), (0.0, True)}
