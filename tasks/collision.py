@@ -13,6 +13,7 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from itertools import product
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -137,18 +138,19 @@ class SelfCollisionAvoidance(Constraint):
 
     def rows(self, state: State) -> Rows:
         """One velocity-damper row per pair closer than ``d_i`` (see the class docstring)."""
-        candidates, d, normal, p_a, p_b = self._query(state, self.influence_distance)
-        if candidates.size == 0 or d.min() >= self.influence_distance:
+        candidates, found = self._query(state, self.influence_distance)
+        if candidates.size == 0:
             return self._no_rows
-        joints = self._broad.pair_joints[candidates]
         J = self.model.data.J.reshape(6, -1)  # (a 1-joint model's is given as a vector)
+        joints, support = self._broad.pair_joints, self._broad.support
         gains = (self.security_distance, self.influence_distance, self.approach_speed)
         entry = (self.entry_speed, self.plain_distance)
-        A, lower, activation = _damper_rows(
-            J, joints, self._broad.support, d, normal, p_a, p_b, *gains, *entry
+        A, lower, upper, activation, reference = _damper_rows(
+            J, joints, support, candidates, found, *gains, *entry
         )
-        upper = np.full(lower.size, np.inf)
-        return Rows(A, lower, upper, activation, np.maximum(lower, 0.0), jacobian=A)
+        if lower.size == 0:
+            return self._no_rows
+        return Rows(A, lower, upper, activation, reference, jacobian=A)
 
     def bound(self, d: float) -> float:
         """The lower bound [m/s] of a pair's row at distance ``d`` [m] (the relaxed damper, see above; a row
@@ -169,20 +171,22 @@ class SelfCollisionAvoidance(Constraint):
         """The pairs closer than ``below`` [m], nearest first: their indices in :attr:`pair_names`, distances
         (k,) [m], coal normals (unit, from a to b; k×3) and witness points on a and on b (k×3 each, base
         frame [m]). Raises ``ValueError`` like :meth:`rows`."""
-        candidates, d, normal, p_a, p_b = self._query(state, below)
-        order = np.argsort(d)
-        order = order[d[order] < below]
-        return candidates[order], d[order], normal[order], p_a[order], p_b[order]
+        candidates, found = self._query(state, below)
+        order = np.argsort(found[:, 0])
+        order = order[found[order, 0] < below]
+        near = found[order]
+        return candidates[order], near[:, 0], near[:, 1:4], near[:, 4:7], near[:, 7:]
 
-    def _query(self, state: State, below: float) -> tuple[np.ndarray, ...]:
-        """The broad phase's candidates below ``below`` and coal's distances (k,), normals and witness points
-        (k×3 each) for them; ``ValueError`` on a foreign model or anything non-finite."""
+    def _query(self, state: State, below: float) -> tuple[np.ndarray, np.ndarray]:
+        """The broad phase's candidates (k,) below ``below`` and coal's results for them (k×10, a row per
+        candidate: distance, normal, witness points on a and on b); ``ValueError`` on a foreign model or
+        anything non-finite."""
         model = state.model
         if model is not self.model:
             raise ValueError(f"{self.name} serves {self.model.name}, not the model of this state")
-        model.update(state.q)
+        q = model.update(state.q)
         try:
-            candidates = self._broad.candidates(model.data, below)
+            candidates = self._broad.candidates(q, model.data, below)
         except ValueError as exc:
             raise ValueError(f"{self.name}: {exc}") from None
         found = np.empty((candidates.size, 10))  # per candidate: d, normal, p_a, p_b
@@ -201,8 +205,7 @@ class SelfCollisionAvoidance(Constraint):
                 bad = candidates[~np.isfinite(found.sum(axis=1))]
                 names = [self.pair_names[j] for j in bad]
                 raise ValueError(f"{self.name}: non-finite distance for pairs {names}")
-        d, normal, p_a, p_b = found[:, 0], found[:, 1:4], found[:, 4:7], found[:, 7:]
-        return candidates, d, normal, p_a, p_b
+        return candidates, found
 
 
 class _BroadPhase:
@@ -241,17 +244,108 @@ class _BroadPhase:
         self._placements[0, :, :3] = np.eye(3)
         self._world = np.zeros((len(objects), 3, 4))
         self._found = np.empty(pairs.shape[0], dtype=np.int64)
+        self._chain = _RevoluteChain.of(model, self._joints)
+        """The joints' kinematics for the compiled forward kinematics, or None (a joint it does not model)."""
 
-    def candidates(self, data: pin.Data, below: float) -> np.ndarray:
-        """Indices of the pairs whose bound is below ``below`` [m] (joint placements from ``data``)."""
-        placements, oMi = self._placements, data.oMi
-        for i, joint in self._slots:
-            placements[i] = oMi[joint].homogeneous[:3]
+    def candidates(self, q: np.ndarray, data: pin.Data, below: float) -> np.ndarray:
+        """Indices of the pairs whose bound is below ``below`` [m] at ``q`` [rad] (joint placements by the
+        compiled forward kinematics of a revolute chain, else from ``data``, updated at ``q``)."""
+        placements, chain = self._placements, self._chain
+        if chain is not None:
+            _revolute_placements(q, *chain, placements)
+        else:  # (about a microsecond a joint: Pinocchio's placements one by one)
+            oMi = data.oMi
+            for i, joint in self._slots:
+                placements[i] = oMi[joint].homogeneous[:3]
         found = self._found
         count = _broad_phase(placements, self._slot, self._boxes, self._pairs, below, self._world, found)
         if count < 0:
             raise ValueError("non-finite geometry placements or sizes")
         return found[:count].copy()
+
+
+class _RevoluteChain(NamedTuple):
+    """A kinematic tree of revolute joints (Pinocchio's RX, RY, RZ and unaligned revolute joints), laid out
+    for :func:`_revolute_placements`."""
+
+    parents: np.ndarray
+    """Per joint (Pinocchio id; 0 is the universe), its parent's id."""
+    local: np.ndarray
+    """Per joint, its placement in its parent's frame ``[R | p]`` (njoints×3×4)."""
+    axis: np.ndarray
+    """Per joint, its unit rotation axis in its own frame (njoints×3)."""
+    index: np.ndarray
+    """Per joint, its coordinate in ``q``."""
+    slots: np.ndarray
+    """The joints whose world placements are written, in slot order from slot 1."""
+    world: np.ndarray
+    """Scratch: every joint's world placement (njoints×3×4)."""
+
+    @classmethod
+    def of(cls, model: pin.Model, slots: np.ndarray) -> _RevoluteChain | None:
+        """The chain of ``model``, or None when a joint is not revolute."""
+        n = model.njoints
+        local, axis, index = np.zeros((n, 3, 4)), np.zeros((n, 3)), np.zeros(n, dtype=np.int64)
+        named = {
+            "JointModelRX": (1.0, 0.0, 0.0),
+            "JointModelRY": (0.0, 1.0, 0.0),
+            "JointModelRZ": (0, 0, 1.0),
+        }
+        for j in range(1, n):
+            joint = model.joints[j]
+            kind = joint.shortname()
+            if kind == "JointModelRevoluteUnaligned":
+                axis[j] = joint.extract().axis
+            elif kind in named:
+                axis[j] = named[kind]
+            else:
+                return None
+            local[j] = model.jointPlacements[j].homogeneous[:3]
+            index[j] = joint.idx_q
+        parents = np.array(model.parents, dtype=np.int64)
+        return cls(parents, local, axis, index, np.asarray(slots, dtype=np.int64), np.zeros((n, 3, 4)))
+
+
+@njit(cache=True)
+def _revolute_placements(
+    q: np.ndarray,
+    parents: np.ndarray,
+    local: np.ndarray,
+    axis: np.ndarray,
+    index: np.ndarray,
+    slots: np.ndarray,
+    world: np.ndarray,
+    placements: np.ndarray,
+) -> None:
+    """Writes the world placements ``[R | p]`` of the ``slots`` joints at ``q`` into ``placements[1:]``
+    (forward kinematics of a revolute tree: ``ᵒMⱼ = ᵒM_parent · local_j · Rot(axis_j, q_j)``, parents first
+    as in Pinocchio; ``world``: scratch for every joint; compiled: it runs at every tick)."""
+    world[0] = 0.0
+    world[0, 0, 0] = world[0, 1, 1] = world[0, 2, 2] = 1.0
+    rotation, PL = np.empty((3, 3)), np.empty(4)  # (PL: a row of P·L)
+    for j in range(1, parents.shape[0]):
+        P, L, k = world[parents[j]], local[j], axis[j]
+        c, s = np.cos(q[index[j]]), np.sin(q[index[j]])
+        for r in range(3):  # Rodrigues: c·I + s·[k]ₓ + (1 − c)·k kᵀ
+            for col in range(3):
+                rotation[r, col] = (1.0 - c) * k[r] * k[col] + (c if r == col else 0.0)
+        rotation[0, 1] -= s * k[2]
+        rotation[0, 2] += s * k[1]
+        rotation[1, 0] += s * k[2]
+        rotation[1, 2] -= s * k[0]
+        rotation[2, 0] -= s * k[1]
+        rotation[2, 1] += s * k[0]
+        for r in range(3):
+            for col in range(4):
+                PL[col] = P[r, 0] * L[0, col] + P[r, 1] * L[1, col] + P[r, 2] * L[2, col]
+            PL[3] += P[r, 3]
+            for col in range(3):
+                world[j, r, col] = (
+                    PL[0] * rotation[0, col] + PL[1] * rotation[1, col] + PL[2] * rotation[2, col]
+                )
+            world[j, r, 3] = PL[3]
+    for i in range(slots.shape[0]):
+        placements[i + 1] = world[slots[i]]
 
 
 @njit(cache=True)
@@ -339,40 +433,43 @@ def _box_gap(box: np.ndarray, size: np.ndarray, other: np.ndarray, radius: float
 @njit(cache=True)
 def _damper_rows(
     J: np.ndarray,
-    joints: np.ndarray,
+    pair_joints: np.ndarray,
     support: np.ndarray,
-    d: np.ndarray,
-    normal: np.ndarray,
-    p_a: np.ndarray,
-    p_b: np.ndarray,
+    candidates: np.ndarray,
+    found: np.ndarray,
     d_s: float,
     d_i: float,
     xi: float,
     v_e: float,
     d_p: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(A, lower, activation)`` of the pairs closer than ``d_i``, nearest first (compiled: it runs at every
-    tick). Row i of ``A`` is ``normalᵢᵀ(J_b(p_b) − J_a(p_a))``, where ``J`` (6×n, ``[linear; angular]``) is
-    the world-frame (spatial, at the world origin) Jacobian of ``computeJointJacobians``: the velocity of a
-    point ``p`` moved by joint j is ``[I, −[p]ₓ]·J·qdot`` over the columns of j's support (``support[j]``),
-    and ``normalᵀ[I, −[p]ₓ] = [normal; p × normal]ᵀ``. ``joints[i]``: the joints moving a and b; ``lower``
-    is the relaxed damper of :class:`SelfCollisionAvoidance` (entry speed ``v_e``, plain distance ``d_p``)."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, lower, upper, activation, reference)`` of the candidates closer than ``d_i``, nearest first
+    (compiled: it runs at every tick). ``found[k]``: candidate k's distance, normal, witness points p_a, p_b
+    (see ``_query``). Row i of ``A`` is ``normalᵢᵀ(J_b(p_b) − J_a(p_a))``, where ``J`` (6×n,
+    ``[linear; angular]``) is the world-frame (spatial, at the world origin) Jacobian of
+    ``computeJointJacobians``: the velocity of a point ``p`` moved by joint j is ``[I, −[p]ₓ]·J·qdot`` over
+    the columns of j's support (``support[j]``), and ``normalᵀ[I, −[p]ₓ] = [normal; p × normal]ᵀ``.
+    ``pair_joints[pair]``: the joints moving a and b; ``lower`` is the relaxed damper of
+    :class:`SelfCollisionAvoidance` (entry speed ``v_e``, plain distance ``d_p``), ``upper`` +inf,
+    ``reference`` ``max(lower, 0)``."""
+    d = found[:, 0]
     order = np.argsort(d)
     m = 0
     while m < d.shape[0] and d[order[m]] < d_i:
         m += 1
-    A, lower, activation = np.empty((m, J.shape[1])), np.empty(m), np.empty(m)
+    A, lower, upper = np.empty((m, J.shape[1])), np.empty(m), np.full(m, np.inf)
+    activation, reference = np.empty(m), np.empty(m)
     w = np.empty((2, 6))
     for row in range(m):
         i = order[row]
-        n = normal[i]
+        n = found[i, 1:4]
         for side in range(2):
-            p = p_a[i] if side == 0 else p_b[i]
+            p = found[i, 4:7] if side == 0 else found[i, 7:10]
             w[side, 0], w[side, 1], w[side, 2] = n[0], n[1], n[2]
             w[side, 3] = p[1] * n[2] - p[2] * n[1]
             w[side, 4] = p[2] * n[0] - p[0] * n[2]
             w[side, 5] = p[0] * n[1] - p[1] * n[0]
-        a, b = joints[i, 0], joints[i, 1]
+        a, b = pair_joints[candidates[i], 0], pair_joints[candidates[i], 1]
         for c in range(J.shape[1]):
             v_a = 0.0
             v_b = 0.0
@@ -383,7 +480,8 @@ def _damper_rows(
         depth = min(max((d_i - d[i]) / (d_i - d_s), 0.0), 1.0)
         activation[row] = 0.5 - 0.5 * np.cos(np.pi * depth)
         lower[row] = _bound(d[i], d_s, d_i, xi, v_e, d_p)
-    return A, lower, activation
+        reference[row] = max(lower[row], 0.0)
+    return A, lower, upper, activation, reference
 
 
 @njit(cache=True)

@@ -411,3 +411,43 @@ def test_hqp_takes_a_fast_pair_in_without_a_step() -> None:
     step_bound = lipschitz * 1.0 * 0.01
     assert np.abs(np.diff(smooth)).max() <= step_bound < 0.5
     assert d_smooth.min() >= 0.01 - 1e-6 and d_hard.min() >= 0.01 - 1e-6
+
+
+@pytest.mark.parametrize("model", [LEFT, BOTH, sphere_model()], ids=["left", "both", "spinner"])
+def test_the_compiled_joint_placements_are_pinocchios(model: RobotModel) -> None:
+    """The broad phase's forward kinematics of the revolute chain equals Pinocchio's ``oMi`` (to 1e-12)."""
+    task = SelfCollisionAvoidance(model)
+    broad = task._broad
+    assert broad._chain is not None
+    for seed in range(5):
+        q = random_q(model, seed)
+        model.update(q)
+        broad.candidates(q, model.data, 0.05)
+        for slot, joint in broad._slots:
+            np.testing.assert_allclose(
+                broad._placements[slot], model.data.oMi[joint].homogeneous[:3], atol=1e-12
+            )
+
+
+def test_the_broad_phase_falls_back_to_pinocchio_for_other_joints() -> None:
+    """A prismatic joint: no compiled chain; the candidates still come from Pinocchio's placements."""
+    model = pin.Model()
+    joint = model.addJoint(0, pin.JointModelPX(), pin.SE3.Identity(), "slide")
+    model.addBodyFrame("link", joint, pin.SE3.Identity(), 0)
+    geometry = pin.GeometryModel()
+    link = model.getFrameId("link")
+    geometry.addGeometryObject(
+        pin.GeometryObject("ball", link, joint, pin.SE3.Identity(), pin.coal.Sphere(0.05))
+    )
+    post = pin.SE3(np.eye(3), np.array([0.5, 0.0, 0.0]))
+    geometry.addGeometryObject(pin.GeometryObject("post", 0, 0, post, pin.coal.Sphere(0.1)))
+    geometry.addCollisionPair(pin.CollisionPair(0, 1))
+    slider = RobotModel(model, [-1.0], [1.0], [1.0], ["link"], "slider", collision_model=geometry)
+    task = SelfCollisionAvoidance(slider)
+    assert task._broad._chain is None
+    for x, expected in ((0.0, 0.35), (0.32, 0.03)):
+        names, d = task.distances(state(slider, np.array([x])))
+        assert d[0] == pytest.approx(expected, abs=1e-9)
+    assert (
+        task.rows(state(slider, np.array([0.32]))).m == 1 and task.rows(state(slider, np.array([0.0]))).m == 0
+    )
