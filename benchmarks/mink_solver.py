@@ -24,7 +24,8 @@ taskctl                                     mink
                                             per tick: the same velocity damper, as a hard limit (mink 1.3
                                             bounds the step's distance change by ``gain·(d − d_s)/dt``:
                                             it divides by dt though its variable is the step Δq); below
-                                            d_s it asks ḋ ≥ 0, where the task pushes apart
+                                            d_s it asks ḋ ≥ 0, where the task pushes apart; it has no
+                                            smooth entry (the task's rows with ``entry_speed = ξ``)
 ==========================================  ===========================================================
 
 Strict priority has no mink equivalent: every task sits in the one weighted objective. The QP backend is daqp

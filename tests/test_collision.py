@@ -329,6 +329,9 @@ def test_a_penetration_shows_in_physics_and_is_counted() -> None:
     assert np.abs(measured - q).max() > 0.05  # held off the commanded pose by the contact
 
 
+SPINNER = sphere_model()
+
+
 @settings(max_examples=200, deadline=None)
 @given(
     st.floats(0.0, 0.05),
@@ -347,7 +350,7 @@ def test_the_entry_bound_is_continuous_and_the_plain_damper_below_d_p(
     damper and equals it at and below d_p."""
     d_i = d_s + band
     task = SelfCollisionAvoidance(
-        LEFT, security_distance=d_s, influence_distance=d_i, approach_speed=xi,
+        SPINNER, security_distance=d_s, influence_distance=d_i, approach_speed=xi,
         entry_speed=xi + extra, plain_distance=d_s + 0.99 * plain * band,
     )  # fmt: skip
     d_p, v_e = task.plain_distance, task.entry_speed

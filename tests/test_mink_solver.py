@@ -142,9 +142,10 @@ def test_a_failed_qp_is_a_failed_solution(model) -> None:
 
 
 def test_self_collision_avoidance_is_mink_collision_avoidance_on_the_same_pairs() -> None:
-    """The mapped limit bounds each near pair's step like the task's velocity damper: ``Δd ≥ lower·dt``."""
+    """The mapped limit bounds each near pair's step like the task's plain velocity damper (no smooth entry:
+    ``entry_speed = approach_speed``): ``Δd ≥ lower·dt``."""
     model = baxter.load("left")
-    task = SelfCollisionAvoidance(model)
+    task = SelfCollisionAvoidance(model, entry_speed=SelfCollisionAvoidance.approach_speed)
     q = np.array([-0.36, -0.71, -0.26, 2.57, -0.48, 1.28, 0.0])  # the gripper against the torso
     model.update(q)
     state = State(model, q, np.zeros(7), 0.01)
