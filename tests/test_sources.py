@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
@@ -130,6 +130,7 @@ def test_trajectory_is_scipys_c2_splines() -> None:
 
 
 @settings(max_examples=30, deadline=None)
+@example(steps=[1.0] * 7 + [0.01171875], twists=False)  # (scipy's RotationSpline diverges: the C¹ fallback)
 @given(st.lists(st.floats(0.01, 1.0), min_size=2, max_size=8), st.booleans())
 def test_trajectory_passes_through_every_row(steps: list[float], twists: bool) -> None:
     rng = np.random.default_rng(len(steps))

@@ -164,8 +164,7 @@ class Trajectory:
         self.rotations = np.array([pin.Quaternion(*qt).toRotationMatrix() for qt in unit])
         if twists is None:
             self._position_coeffs = CubicSpline(self.times, positions).c
-            spline = RotationSpline(self.times, Rotation.from_matrix(self.rotations))
-            self._rotvec_coeffs = spline.interpolator.c  # R(t) = R_k·exp(θ(t)) on segment k, θ(t_k) = 0
+            self._rotvec_coeffs = _rotation_spline(self.times, self.rotations)
         else:
             self._position_coeffs = CubicHermiteSpline(self.times, positions, twists[:, :3]).c
             self._rotvec_coeffs = _rotation_hermite(self.times, self.rotations, twists[:, 3:])
@@ -221,6 +220,36 @@ def _cubic(c: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     value = ((c[0] * s + c[1]) * s + c[2]) * s + c[3]
     rate = (3.0 * c[0] * s + 2.0 * c[1]) * s + c[2]
     return value, rate, 6.0 * c[0] * s + 2.0 * c[1]
+
+
+def _rotation_spline(times: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+    """Coefficients (4, n − 1, 3) of the rotation vector θ of each segment, ``R(t) = R_k·exp(θ(t))`` with
+    θ(t_k) = 0: scipy's ``RotationSpline`` (C²). Its iteration for a continuous angular acceleration can
+    diverge (large rotations between rows at very uneven spacing, e.g. 1 s then 0.01 s); then cubic Hermite
+    segments (C¹) through the rows with the rates of a three-point estimate (:func:`_row_rates`)."""
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):  # (the divergence is handled below)
+            coeffs = RotationSpline(times, Rotation.from_matrix(rotations)).interpolator.c
+    except ValueError:  # (scipy's banded solve was handed NaN)
+        coeffs = None
+    if coeffs is not None and np.all(np.isfinite(coeffs)):
+        return coeffs
+    return _rotation_hermite(times, rotations, _row_rates(times, rotations))
+
+
+def _row_rates(times: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+    """Base-frame angular velocity (n, 3) [rad/s] at each row: the time-weighted mean of the two adjacent
+    segments' constant rates (the one segment's at the ends)."""
+    steps = np.diff(times)
+    segment = np.array(
+        [rotations[k] @ pin.log3(rotations[k].T @ rotations[k + 1]) / steps[k] for k in range(len(steps))]
+    )  # (the base-frame rate of each segment's geodesic, at its start)
+    rates = np.empty((len(times), 3))
+    rates[0], rates[-1] = segment[0], segment[-1]
+    for k in range(1, len(times) - 1):
+        before, after = steps[k - 1], steps[k]
+        rates[k] = (segment[k - 1] * after + segment[k] * before) / (before + after)
+    return rates
 
 
 def _rotation_hermite(times: np.ndarray, rotations: np.ndarray, omegas: np.ndarray) -> np.ndarray:
