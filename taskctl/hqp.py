@@ -29,6 +29,7 @@ level); only a backend's call is made from here.
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Sequence
 
 import numpy as np
@@ -47,6 +48,9 @@ _LAST_RESORTS = ("daqp", "proxqp")
 _RETRY_ROOMS = (1e-8, 1e-7, 1e-6)
 """How far [row units, rad/s] the higher levels' rows and the box are widened, in turn, for a level that
 every backend failed to solve (see :meth:`HQP._qp_level`)."""
+_KNOWN_LAYOUTS = 16
+"""Row layouts kept with their buffers, most recent first: a tick whose rows fit one of them (e.g. as many
+collision rows as a few ticks ago) reuses it instead of deriving a new one."""
 _BOX_SLACK = 1e-5
 """How far [rad/s] the cascade's result may stray outside the hard-limit box before the solve fails.
 The command is clamped into the box in any case; a regularised backend retry (daqp's proximal retry) can
@@ -103,6 +107,7 @@ class HQP(Solver):
         self._backends: list[list[Backend]] = [[make_backend(name) for name in names] for _ in stack.levels]
         self._layout: RowLayout | None = None
         self._work: _CascadeBuffers | None = None  # (of the layout)
+        self._known: deque[tuple[RowLayout, _CascadeBuffers]] = deque(maxlen=_KNOWN_LAYOUTS)
         self.levels_solved = 0
         """Levels solved since construction (every level of every solve that reached the cascade)."""
         self.qp_levels = 0
@@ -196,12 +201,17 @@ class HQP(Solver):
         called: list[Rows | None] = []
         if layout is not None and layout.n == n and layout.update(levels, state, called) and layout.valid():
             return layout
-        # Derived anew also when the rows are invalid for their kinds (e.g. lower == upper in an inequality
+        # Another layout also when the rows are invalid for their kinds (e.g. lower == upper in an inequality
         # row written by a fast path): either they fit another layout, or they are invalid.
         rows = _all_rows(levels, state, called)
+        for known, work in self._known:  # (a task whose row count changes, e.g. collision rows, goes back)
+            if known.n == n and known.laid_out_for(levels) and known.fill(levels, rows) and known.valid():
+                self._layout, self._work = known, work
+                return known
         layout = self._layout = RowLayout(levels, rows, n)
         layout.fill(levels, rows)  # (a layout always takes the rows it was derived from)
         self._work = _CascadeBuffers(layout, levels)
+        self._known.appendleft((layout, self._work))
         if not layout.valid():
             k = layout.invalid_level()
             for (task, _), given in zip(levels[k].tasks, rows[k], strict=True):

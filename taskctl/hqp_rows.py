@@ -262,8 +262,7 @@ class RowLayout:
         (:meth:`Task.write_rows`) or by copying its ``rows``. False when the stack's tasks, or their rows'
         shapes or kinds, are not this layout's: then ``called`` holds, task by task up to the misfit, the rows
         that ``rows`` returned (None where the fast path wrote them), for deriving a new layout."""
-        laid_out = self._levels
-        if len(levels) != len(laid_out) or any(a is not b for a, b in zip(levels, laid_out, strict=True)):
+        if not self.laid_out_for(levels):
             return False
         for slot in self._flat:
             try:
@@ -277,6 +276,11 @@ class RowLayout:
             if not slot.put(slot.task, slot.weight, rows):
                 return False
         return True
+
+    def laid_out_for(self, levels: Sequence[Level]) -> bool:
+        """True when ``levels`` are the very levels (the same objects) this layout was derived for."""
+        laid_out = self._levels
+        return len(levels) == len(laid_out) and all(a is b for a, b in zip(levels, laid_out, strict=True))
 
     def valid(self) -> bool:
         """True when every matrix entry and equality value is finite and every inequality row has

@@ -465,3 +465,25 @@ def test_clarabel_reaches_the_optimum_of_a_level_whose_hessian_spans_17_decades(
         residuals[backend] = float(np.sum((A @ solution.qdot - b) ** 2))
     assert residuals["daqp"] == pytest.approx(0.0023404027, rel=1e-6)  # (PIQP: 0.00234040277)
     assert residuals["clarabel"] == pytest.approx(residuals["daqp"], rel=1e-6)
+
+
+@dataclass(eq=False)
+class CountingRows(Task):
+    """Inequality rows ``x_i ≥ 0.2`` on the first ``count`` joints, as many as the state's time says."""
+
+    def rows(self, state: State) -> Rows:
+        count = int(state.t)
+        return Rows.inequality(np.eye(3)[:count], np.full(count, 0.2), np.full(count, np.inf))
+
+
+def test_a_task_whose_row_count_comes_back_reuses_its_layout() -> None:
+    pull = FixedRows(name="pull", A=np.eye(3), lower=-np.ones(3), upper=-np.ones(3))
+    stack = Stack([[CountingRows(name="rows")], [pull]])
+    hqp = HQP(stack)
+    for count in [1, 2, 1, 2, 0, 1, 2, 0]:
+        state = State(SimpleNamespace(nq=3), np.zeros(3), np.zeros(3), 0.01, float(count))
+        solution, fresh = hqp.solve(state), HQP(stack).solve(state)
+        assert solution.ok and fresh.ok
+        np.testing.assert_allclose(solution.qdot, fresh.qdot, atol=1e-12)
+        np.testing.assert_allclose(solution.qdot, [0.2] * count + [-1.0] * (3 - count), atol=1e-6)
+    assert len(hqp._known) == 3  # one layout per row count, each derived once
