@@ -332,22 +332,30 @@ def _copy(model: RobotModel) -> RobotModel:
 def _free(path: JointPathReference, task: SelfCollisionAvoidance, t: float) -> bool:
     """Whether the path's configuration at time ``t`` keeps every pair of ``task`` beyond its influence
     distance."""
-    q = path.joint_state(t)[0]
+    return _beyond_influence(task, path.joint_state(t)[0])
+
+
+def _beyond_influence(task: SelfCollisionAvoidance, q: np.ndarray) -> bool:
+    """Whether configuration ``q`` keeps every pair of ``task`` beyond its influence distance."""
     task.model.update(q)
     return len(task.distances(State(task.model, q, np.zeros_like(q), 0.01), task.influence_distance)[0]) == 0
 
 
 def random_reach(model: RobotModel, options: ScenarioOptions) -> ReachScenario:
     """Random reachable goals (FK of uniform random q within the limits narrowed by the standard stack's
-    joint-limit band) from uniform random starts within the limits."""
+    joint-limit band) from uniform random starts within the limits; with collision geometry, goals and
+    starts are drawn clear of self-collision (every pair of the standard stack's
+    ``SelfCollisionAvoidance`` beyond its influence distance), since the stack keeps the arm out of the
+    rest (restarts stay uniform: the stack pushes out of what they start in)."""
     count = options.reach_count or (QUICK_REACH_COUNT if options.quick else REACH_COUNT)
     if count < 1:
         raise ValueError(f"random-reach needs at least one goal, got {count}")
     rng = np.random.default_rng(options.seed)
     span = model.q_max - model.q_min
-    starts = model.q_min + span * rng.random((count, model.nq))
     band = limit_band(model)
-    goal_q = model.q_min + band + (span - 2 * band) * rng.random((count, model.nq))
+    clear = _clear(model)
+    starts = _draw(rng, count, model.q_min, span, clear)
+    goal_q = _draw(rng, count, model.q_min + band, span - 2 * band, clear)
     goals = []
     for q in goal_q:
         model.update(q)
@@ -357,6 +365,30 @@ def random_reach(model: RobotModel, options: ScenarioOptions) -> ReachScenario:
     )
     limits = np.stack([model.q_min, model.q_max])
     return ReachScenario(REACH, description, starts, goals, limits, options.seed)
+
+
+def _clear(model: RobotModel) -> Callable[[np.ndarray], bool]:
+    """Whether a configuration keeps every self-collision pair beyond its influence distance (always true
+    for a model without collision geometry)."""
+    if model.collision_model is None:
+        return lambda q: True
+    return partial(_beyond_influence, SelfCollisionAvoidance(_copy(model)))
+
+
+def _draw(
+    rng: np.random.Generator,
+    count: int,
+    low: np.ndarray,
+    span: np.ndarray,
+    keep: Callable[[np.ndarray], bool],
+) -> np.ndarray:
+    """``count`` configurations uniform in ``[low, low + span]`` that ``keep`` accepts (rejection) [rad]."""
+    drawn: list[np.ndarray] = []
+    while len(drawn) < count:
+        q = low + span * rng.random(len(low))
+        if keep(q):
+            drawn.append(q)
+    return np.array(drawn)
 
 
 def limit_band(model: RobotModel) -> float:

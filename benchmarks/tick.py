@@ -4,9 +4,12 @@ The standard stack (hard position and velocity limits; level 0 ``JointLimitTask`
 ``SelfCollisionAvoidance`` (``hqp-daqp-no-collision``: without it); level 1 ``FramePose`` of
 ``left_gripper`` following a moving target; level 2 ``Posture`` + ``MinJointVelocity``) on the Baxter left arm
 is timed with every HQP backend and against mink's closest equivalent (FrameTask + PostureTask +
-ConfigurationLimit + VelocityLimit, daqp, on the MuJoCo left arm), on a smooth circle the arm follows and,
+ConfigurationLimit + VelocityLimit, daqp, on the MuJoCo left arm; ``-collision``: with its
+CollisionAvoidanceLimit on the standard stack's pairs), on a smooth circle the arm follows and,
 ``-saturated``, on one it cannot (a target running ahead: velocity limits active, levels going through their
-QP; the share of HQP levels that did is reported). A scaling sweep times the HQP (daqp) with
+QP; the share of HQP levels that did is reported). The goals compare like with like: the HQP without
+collision avoidance against mink without, and with against with. ``hqp-daqp-qp-only`` solves every level
+by its backend (no closed form, no compiled active-set method). A scaling sweep times the HQP (daqp) with
 1 to 6 levels and with 7 vs 14 DoF (both arms, one FramePose per gripper). ``bimanual-collision`` is the
 bimanual stack (``tasks.bimanual_stack``: both grippers, self-collision avoidance on both arms) with the
 grippers 15 cm apart, so that arm-arm pairs are inside their influence distance and give rows at every tick.

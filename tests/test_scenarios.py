@@ -100,7 +100,18 @@ def test_random_reach_goals_are_reachable_and_seeded(model) -> None:
     assert all(np.array_equal(x.homogeneous, y.homogeneous) for x, y in zip(a.goals, b.goals, strict=True))
     assert not np.array_equal(a.starts, c.starts)
     reach = max(np.linalg.norm(g.translation - np.array([0.064, 0.259, 0.130])) for g in a.goals)
-    assert reach < 1.3  # within the arm's span from the shoulder
+    assert reach < 1.42  # within the arm's span from its mount (1.41 m at most over 20000 random q)
+
+
+def test_random_reach_goals_and_starts_are_clear_of_self_collision(model) -> None:
+    scenario = scenarios.build("random-reach", model, ScenarioOptions(reach_count=30, seed=5))
+    task = SelfCollisionAvoidance(model)
+    for q in scenario.starts:
+        model.update(q)
+        assert len(task.distances(State(model, q, np.zeros(7), 0.01), task.influence_distance)[1]) == 0
+    clear = scenarios._clear(model)  # (what the goals' configurations are drawn through)
+    assert clear(scenarios.configuration(model, scenarios.READY))
+    assert not clear(scenarios.configuration(model, scenarios.INTO_TORSO))
 
 
 def test_random_reach_restarts_are_seeded_per_goal_and_attempt(model) -> None:
@@ -121,9 +132,10 @@ def test_random_reach_goals_avoid_the_joint_limit_band(model) -> None:
     band = scenarios.limit_band(model)
     assert band == pytest.approx(0.1)  # the standard stack's JointLimitTask margin
     scenario = scenarios.build("random-reach", model, ScenarioOptions(reach_count=50))
-    rng = np.random.default_rng(0)  # the builder's draws: the starts, then the goals' unit-cube samples
-    rng.random((50, model.nq))
-    goal_q = model.q_min + band + (model.q_max - model.q_min - 2 * band) * rng.random((50, model.nq))
+    rng, span, clear = np.random.default_rng(0), model.q_max - model.q_min, scenarios._clear(model)
+    scenarios._draw(rng, 50, model.q_min, span, clear)  # the builder's draws: the starts, then the goals
+    goal_q = scenarios._draw(rng, 50, model.q_min + band, span - 2 * band, clear)
+    assert np.all(goal_q >= model.q_min + band) and np.all(goal_q <= model.q_max - band)
     for q, goal in zip(goal_q, scenario.goals, strict=True):  # each goal is the FK of q in the narrowed range
         model.update(q)
         assert np.allclose(pose_error(goal, model.frame_pose(scenario.frame)), 0.0, atol=1e-12)
