@@ -1,10 +1,14 @@
-"""Helpers shared by the phone tests: a phone server on loopback, and waiting for a condition."""
+"""Helpers shared by the phone tests: a phone server on loopback, its next status on a socket, and waiting for
+a condition."""
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable
 from pathlib import Path
+
+import aiohttp
 
 from taskctl.teleop.phone.certs import server_context
 from taskctl.teleop.phone.link import PhoneLink
@@ -35,3 +39,15 @@ def wait_for(condition: Callable[[], object], timeout: float = 10.0) -> None:
     while not condition():
         assert time.monotonic() < end, "timed out"
         time.sleep(0.02)
+
+
+async def next_status(
+    ws: aiohttp.ClientWebSocketResponse, until: Callable[[dict], bool] = lambda status: True
+) -> dict:
+    """The first status message on ``ws`` (answering pings on the way) for which ``until`` holds."""
+    while True:
+        message = json.loads((await ws.receive(timeout=10)).data)
+        if message["type"] == "status" and until(message):
+            return message
+        if message["type"] == "ping":
+            await ws.send_json({"type": "pong", "ts": message["ts"], "tp": 0.0})

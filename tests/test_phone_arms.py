@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import json
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -15,7 +14,7 @@ import aiohttp
 import numpy as np
 import pinocchio as pin
 import pytest
-from phone_cases import start_server
+from phone_cases import next_status, start_server
 
 from estimators import ImuSample, simulate_imu
 from robots import baxter
@@ -57,15 +56,6 @@ def _url(server: PhoneServer, path: str, arm: str | None) -> str:
     return f"https://127.0.0.1:{server.port}{path}?token={TOKEN}" + ("" if arm is None else f"&arm={arm}")
 
 
-async def _status(ws: aiohttp.ClientWebSocketResponse, until: object = lambda status: True) -> dict:
-    while True:
-        message = json.loads((await ws.receive(timeout=10)).data)
-        if message["type"] == "status" and until(message):  # type: ignore[operator]
-            return message
-        if message["type"] == "ping":
-            await ws.send_json({"type": "pong", "ts": message["ts"], "tp": 0.0})
-
-
 def test_one_writer_per_arm_rows_reach_their_own_arm_only(served: tuple) -> None:
     server, links, commands = served
 
@@ -84,21 +74,21 @@ def test_one_writer_per_arm_rows_reach_their_own_arm_only(served: tuple) -> None
             second = await http.ws_connect(_url(server, "/ws", "left"))  # the left arm is taken: read-only
             await second.send_json({"type": "imu", "s": [ROW]})
             await second.send_json({"type": "cmd", "cmd": "stop"})
-            viewer = await _status(second, lambda s: sum(s["drops"].values()) >= 2)
+            viewer = await next_status(second, lambda s: sum(s["drops"].values()) >= 2)
             await left.send_json({"type": "imu", "s": [ROW, [2.0, *ROW[1:]]]})
             await right.send_json({"type": "imu", "s": [[7.0, *ROW[1:]]]})
             await right.send_json({"type": "cmd", "cmd": "calibrate"})
             await left.send_json({"type": "cmd", "cmd": "start"})
             statuses = {
-                "left": await _status(left, lambda s: s["received"] == 2),
-                "right": await _status(right, lambda s: s["received"] == 1 and len(commands) == 2),
+                "left": await next_status(left, lambda s: s["received"] == 2),
+                "right": await next_status(right, lambda s: s["received"] == 1 and len(commands) == 2),
                 "viewer": viewer,
             }
             await left.close()  # the left phone goes: only the left arm loses its operator
-            await _status(right, lambda s: not links["left"].connected)
-            statuses["right_after"] = await _status(right)
+            await next_status(right, lambda s: not links["left"].connected)
+            statuses["right_after"] = await next_status(right)
             third = await http.ws_connect(_url(server, "/ws", "left"))  # free again: a new left operator
-            statuses["third"] = await _status(third)
+            statuses["third"] = await next_status(third)
             for ws in (right, second, third):
                 await ws.close()
         return statuses

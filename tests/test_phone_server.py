@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import asyncio
-import json
 from collections.abc import Iterator
 from pathlib import Path
 
 import aiohttp
 import pytest
-from phone_cases import start_server
+from phone_cases import next_status, start_server
 
 from taskctl.teleop.phone.certs import ensure_certificate
 from taskctl.teleop.phone.link import PhoneLink
@@ -39,16 +38,6 @@ def _url(server: PhoneServer, path: str, token: str | None = TOKEN) -> str:
 
 def _run(coroutine: object) -> object:
     return asyncio.run(coroutine)  # type: ignore[arg-type]
-
-
-async def _status(ws: aiohttp.ClientWebSocketResponse, until: object = lambda status: True) -> dict:
-    """The first status (answering pings on the way) for which ``until`` holds."""
-    while True:
-        message = json.loads((await ws.receive(timeout=10)).data)
-        if message["type"] == "status" and until(message):  # type: ignore[operator]
-            return message
-        if message["type"] == "ping":
-            await ws.send_json({"type": "pong", "ts": message["ts"], "tp": 0.0})
 
 
 def test_certificate_is_reused_and_covers_loopback(certificate: tuple[Path, Path]) -> None:
@@ -108,15 +97,15 @@ def test_one_operator_others_read_only(served: tuple) -> None:
             await second.send_json({"type": "imu", "s": [ROW]})
             await second.send_json({"type": "cmd", "cmd": "start"})
             # (a status pushed before the server read both messages would not count them yet)
-            viewer = await _status(second, lambda status: sum(status["drops"].values()) >= 2)
+            viewer = await next_status(second, lambda status: sum(status["drops"].values()) >= 2)
             await first.send_json({"type": "imu", "s": [ROW]})
             await first.send_json({"type": "cmd", "cmd": "start"})
-            operator = await _status(
+            operator = await next_status(
                 first, lambda status: status["role"] == "operator" and link.received >= 1
             )
             await first.close()
             third = await http.ws_connect(_url(server, "/ws"))  # the operator left: a new one may take over
-            taken = await _status(third)
+            taken = await next_status(third)
             await second.close()
             await third.close()
             return viewer, operator | {"third": taken["role"]}
@@ -147,7 +136,7 @@ def test_malformed_flood_is_counted_and_changes_nothing(served: tuple) -> None:
             await asyncio.sleep(0.3)  # the rate cap refills
             await ws.send_json({"type": "imu", "s": [[5.0, *ROW[1:]]]})
             await ws.send_json({"type": "imu", "s": [[4.0, *ROW[1:]], [5.0, *ROW[1:]]]})  # time going back
-            status = await _status(ws, until=lambda s: s["dropped"] >= 1203)
+            status = await next_status(ws, until=lambda s: s["dropped"] >= 1203)
             await ws.close()
             return status
 
@@ -172,7 +161,7 @@ def test_oversized_message_closes_that_client_only(served: tuple) -> None:
                 pass  # statuses queued before the close
             code = ws.close_code
             again = await http.ws_connect(_url(server, "/ws"))  # the server is still there
-            status = await _status(again)
+            status = await next_status(again)
             await again.close()
             assert status["role"] == "operator"
             return code
