@@ -212,6 +212,7 @@ class PhoneRig:
         self.session = Session(
             self.model, tracker, self.probe, sources, baxter.neutral(which), self.log, self._notify
         )
+        self.session.warm_up()  # (the kernels compile here, as at the prompt, not in the first ticks)
         self.teleop.start(self.session)
         self.loop = RateLoop(rate, realtime=True)
         self._thread = threading.Thread(target=self.loop.run, args=(self.session.tick,), daemon=True)
