@@ -64,12 +64,12 @@ from taskctl.geometry import pose_error
 from taskctl.metrics import SelfDistance, limit_violations, summarize
 from taskctl.model import RobotModel
 from taskctl.reference import Reference
-from taskctl.sinks import MujocoSim
 from taskctl.solution import Solver
 from taskctl.solvers import Weighter
 from taskctl.stack import Stack
 from taskctl.task import State
 from taskctl.teleop.joint_log import read_joint_log
+from taskctl.teleop.sinks import MujocoSim
 from taskctl.teleop.track import run_headless
 from tasks.bimanual import GRIPPERS, bimanual_stack
 from tasks.standard import standard_stack

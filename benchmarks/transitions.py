@@ -29,9 +29,9 @@ from benchmarks.paths import JointPathReference
 from benchmarks.scenarios import INTO_TORSO, READY, configuration
 from robots import baxter
 from taskctl.reference import Reference
-from taskctl.sinks import CallbackSink
 from taskctl.task import State
 from taskctl.teleop.session import Session
+from taskctl.teleop.sinks import CallbackSink
 from taskctl.teleop.tracker import ControllerTracker
 from taskctl.transition import DEFAULT_DURATION, Ramp
 from tasks.collision import SelfCollisionAvoidance

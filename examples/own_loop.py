@@ -14,7 +14,7 @@ import pinocchio as pin
 from robots import catalog
 from taskctl import HQP, State
 from taskctl.geometry import pose_error
-from taskctl.sinks import MujocoSim
+from taskctl.teleop.sinks import MujocoSim
 from tasks import standard_stack
 
 DT = 0.01  # control period [s]

@@ -1,4 +1,4 @@
-"""MuJoCo models of any fixed-base arm for :class:`taskctl.sinks.MujocoSim`: from its MJCF or from its URDF
+"""MuJoCo models of any fixed-base arm for :class:`taskctl.teleop.sinks.MujocoSim`: from its MJCF or its URDF
 (as ``mujoco.MjSpec``: ``.compile()`` gives the model).
 
 MuJoCo's URDF import reads neither ``package://`` paths nor COLLADA meshes, so :func:`urdf_spec`

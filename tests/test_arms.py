@@ -10,7 +10,7 @@ import pytest
 from robots import catalog
 from taskctl import HQP, Controller
 from taskctl.geometry import pose_error
-from taskctl.sinks import MujocoSim
+from taskctl.teleop.sinks import MujocoSim
 from tasks import standard_stack
 
 DT = 0.01

@@ -181,9 +181,9 @@ def test_teleop_rejects_source_combinations(argv, message, capsys) -> None:  # n
 
 def test_two_arm_session_tracks_both_sources(both, tmp_path: Path) -> None:  # noqa: ANN001
     """Two sources through the session, the bimanual stack and a sink of both grippers."""
-    from taskctl.sinks import CallbackSink
     from taskctl.teleop.bimanual import right_arm_source
     from taskctl.teleop.session import Session
+    from taskctl.teleop.sinks import CallbackSink
     from taskctl.teleop.sources import make_source
     from taskctl.teleop.tracker import ControllerTracker
     from tasks.bimanual import GRIPPERS

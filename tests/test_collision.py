@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from robots import baxter
 from taskctl import RobotModel, Stack, State, Status
 from taskctl.hqp import HQP
-from taskctl.sinks import MujocoSim, SelfCollisionMonitor
+from taskctl.teleop.sinks import MujocoSim, SelfCollisionMonitor
 from tasks import JointVelocityLimits, Posture, SelfCollisionAvoidance
 
 LEFT = baxter.load("left")

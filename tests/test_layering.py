@@ -9,7 +9,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 UPPER = ("tasks", "robots", "estimators")
 #: The application layer (and the CLI) of taskctl, which may reach up.
-APPLICATION = ("taskctl.sinks", "taskctl.teleop", "taskctl.cli", "taskctl.listing")
+APPLICATION = ("taskctl.teleop", "taskctl.cli")
 
 #: Imports every core module with the upper packages made unimportable; prints what failed.
 PROBE = """

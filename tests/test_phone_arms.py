@@ -18,7 +18,6 @@ from phone_cases import next_status, start_server
 
 from estimators import ImuSample, simulate_imu
 from robots import baxter
-from taskctl.sinks import CallbackSink
 from taskctl.teleop import prompt
 from taskctl.teleop.bimanual import PairSource, right_arm_source
 from taskctl.teleop.hold import LIVE_SAMPLE_PERIOD
@@ -27,6 +26,7 @@ from taskctl.teleop.phone.link import ImuRecorder, LivePhone, PhoneLink
 from taskctl.teleop.phone.server import PhoneServer
 from taskctl.teleop.phone.teleop import PhoneTeleop, imu_csv_path
 from taskctl.teleop.session import Session
+from taskctl.teleop.sinks import CallbackSink
 from taskctl.teleop.tracker import ControllerTracker
 from tasks.bimanual import GRIPPERS, bimanual_stack
 

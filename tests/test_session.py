@@ -13,10 +13,10 @@ from hypothesis import strategies as st
 from robots import baxter
 from taskctl.model import RobotModel
 from taskctl.reference import Reference
-from taskctl.sinks import CallbackSink
 from taskctl.teleop.joint_log import JointLogWriter, read_joint_log
 from taskctl.teleop.loop import RateLoop
 from taskctl.teleop.session import HELP, Command, Session, SessionState
+from taskctl.teleop.sinks import CallbackSink
 from taskctl.teleop.sources import HalfCircle
 
 DT = 0.01
@@ -266,7 +266,7 @@ def test_any_command_sequence_follows_the_state_machine(
 
 
 def test_set_default_and_stop_move_the_physics_simulator_too(model: RobotModel, tmp_path: Path) -> None:
-    from taskctl.sinks import MujocoSim
+    from taskctl.teleop.sinks import MujocoSim
 
     sim = MujocoSim(model, baxter.mujoco_model())
     session = Session(model, RampTracker(), sim, lambda q0: HalfCircle.from_model(model, q0))

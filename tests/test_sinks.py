@@ -14,7 +14,7 @@ import pytest
 
 from robots import baxter
 from taskctl.model import RobotModel
-from taskctl.sinks import CallbackSink, MujocoSim
+from taskctl.teleop.sinks import CallbackSink, MujocoSim
 
 DT = 0.01
 
@@ -105,7 +105,7 @@ def test_callback_sink_publishes_copies_and_reads_back_by_kinematics(model: Robo
 VIDEO = """
 import sys, numpy as np
 from robots import baxter
-from taskctl.sinks import MujocoSim
+from taskctl.teleop.sinks import MujocoSim
 model = baxter.load()
 sim = MujocoSim(model, baxter.mujoco_model(), video=sys.argv[1])
 for k in range(30):

@@ -95,8 +95,8 @@ def test_unknown_solver_is_refused(model: RobotModel) -> None:
 
 def test_drives_a_callback_sink_through_a_session(model: RobotModel) -> None:
     """The README's own-robot example: every tick reaches the user's callback, the sweep is tracked."""
-    from taskctl.sinks import CallbackSink
     from taskctl.teleop import RateLoop, Session, make_source
+    from taskctl.teleop.sinks import CallbackSink
 
     sent: list[np.ndarray] = []
     session = Session(

@@ -26,12 +26,12 @@ from robots import baxter
 from taskctl.cli import numbers
 from taskctl.model import RobotModel
 from taskctl.reference import ReferenceSource
-from taskctl.sinks import MujocoSim
 from taskctl.teleop import phone
 from taskctl.teleop.bimanual import Mirrored, PairSource, right_arm_source
 from taskctl.teleop.joint_log import JointLogWriter
 from taskctl.teleop.loop import RateLoop
 from taskctl.teleop.session import HELP, SIDES, Session, SessionState
+from taskctl.teleop.sinks import MujocoSim
 from taskctl.teleop.sources import EE_FRAME, SourceError, make_source
 from taskctl.teleop.track import RATE_HZ, add_common_arguments, parse_q
 from taskctl.teleop.tracker import ControllerTracker

@@ -18,11 +18,11 @@ from taskctl.cli import numbers
 from taskctl.controller import DEFAULT_INTEGRATION, INTEGRATIONS, Integration
 from taskctl.model import RobotModel
 from taskctl.reference import ReferenceSource
-from taskctl.sinks import MujocoSim
 from taskctl.stack import Stack
 from taskctl.teleop.joint_log import JointLogWriter, read_joint_log
 from taskctl.teleop.loop import LoopStats, RateLoop
 from taskctl.teleop.session import Session
+from taskctl.teleop.sinks import MujocoSim
 from taskctl.teleop.sources import SourceError, Trajectory
 from taskctl.teleop.tracker import EE_FRAME, ControllerTracker
 

@@ -16,7 +16,6 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
-from taskctl.sinks import MujocoSim
 from taskctl.teleop.bimanual import PairSource
 from taskctl.teleop.joint_log import JointLogWriter
 from taskctl.teleop.loop import RateLoop
@@ -24,6 +23,7 @@ from taskctl.teleop.phone.certs import ensure_certificate
 from taskctl.teleop.phone.link import DEADMAN, PhoneLink
 from taskctl.teleop.phone.teleop import PhoneTeleop, imu_csv_path
 from taskctl.teleop.session import Session, Sink
+from taskctl.teleop.sinks import MujocoSim
 from taskctl.teleop.tracker import ControllerTracker
 
 CHROMIUM_FLAGS = (

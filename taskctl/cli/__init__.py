@@ -23,7 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "track": ("taskctl.teleop.track", "track a reference CSV headless and write a log and a JSON summary"),
     "teleop": ("taskctl.teleop.prompt", "run the interactive teleoperation session"),
     "log": ("taskctl.teleop.logplot", "work with joint logs (log plot LOG.csv)"),
-    "solvers": ("taskctl.listing", "list the solvers of the registry"),
+    "solvers": ("taskctl.cli.solvers", "list the solvers of the registry"),
     "estimate": ("estimators.cli", "run an orientation/translation estimator over an IMU recording"),
 }
 BENCH: dict[str, tuple[str, str]] = {
@@ -88,7 +88,3 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     return int(importlib.import_module(module).run(args) or 0)
-
-
-if __name__ == "__main__":
-    sys.exit(main())
