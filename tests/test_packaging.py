@@ -29,7 +29,8 @@ def test_the_wheel_installed_in_a_fresh_venv_runs_the_cli(tmp_path: Path) -> Non
     _run(sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", wheels, ROOT, cwd=tmp_path)
     (wheel,) = wheels.glob("taskctl-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
-    for required in ("robots/baxter/baxter.xml", "taskctl/cli.py", "tasks/standard.py", "estimators/cli.py"):
+    required_files = ("robots/baxter/baxter.xml", "taskctl/cli/__init__.py", "taskctl/cli/solvers.py")
+    for required in (*required_files, "tasks/standard.py", "estimators/cli.py"):
         assert required in names, f"{required} is not in {wheel.name}"
     assert any(n.startswith("benchmarks/") for n in names)
 
