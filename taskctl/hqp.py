@@ -164,9 +164,7 @@ class HQP(Solver):
         if not clamp <= _BOX_SLACK:
             message = "no finite solution within the hard limits"
             return Solution.failed(n, self.name, message, _elapsed_us(start))
-        reports = layout.reports(qdot, max(self.tolerance, 1e-7), times.tolist())
-        for report in reports[unsolved:] if unsolved is not None else ():
-            report.status = Status.FAILED
+        reports = layout.reports(qdot, max(self.tolerance, 1e-7), times.tolist(), unsolved)
         return Solution(qdot, Status.OK, self.name, reports, _elapsed_us(start), "; ".join(notes))
 
     def _qp_level(self, layout: RowLayout, work: _CascadeBuffers, k: int, fix: bool) -> str | None:

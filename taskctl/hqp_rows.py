@@ -14,13 +14,14 @@ rows with ``lower == upper`` are equality rows). A fast path receives views that
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Sequence
 from functools import lru_cache
 
 import numpy as np
 from numba import njit
 
-from taskctl.solution import LazyLevelReport, LevelReport
+from taskctl.solution import LazyLevelReports
 from taskctl.stack import Level
 from taskctl.task import Rows, State, TaskError, fast_path_rows
 
@@ -280,7 +281,7 @@ class RowLayout:
     def laid_out_for(self, levels: Sequence[Level]) -> bool:
         """True when ``levels`` are the very levels (the same objects) this layout was derived for."""
         laid_out = self._levels
-        return len(levels) == len(laid_out) and all(a is b for a, b in zip(levels, laid_out, strict=True))
+        return len(levels) == len(laid_out) and all(map(operator.is_, levels, laid_out))
 
     def valid(self) -> bool:
         """True when every matrix entry and equality value is finite and every inequality row has
@@ -304,12 +305,13 @@ class RowLayout:
         C, bounds = buffer[e_end:c_end].reshape(n_in, n), buffer[c_end:].reshape(2, n_in)
         return E, b, C, bounds[0], bounds[1]
 
-    def reports(self, qdot: np.ndarray, tol: float, times: Sequence[float]) -> list[LevelReport]:
+    def reports(
+        self, qdot: np.ndarray, tol: float, times: list[float], failed_from: int | None = None
+    ) -> LazyLevelReports:
         """Per level at ``qdot``: the weighted squared residual (the slack of each row), the largest slack and
         the number of inequality rows within ``tol`` of a bound, evaluated at the first access to any of them
-        (from copies of this tick's rows)."""
-        values = _ReportValues(self, self.buffer.copy(), qdot.copy(), tol)
-        return [LazyLevelReport(values, k, time_us) for k, time_us in enumerate(times)]
+        (from copies of this tick's rows); levels from ``failed_from`` on are reported failed."""
+        return LazyLevelReports(_ReportValues(self, self.buffer.copy(), qdot.copy(), tol), times, failed_from)
 
     def evaluate(self, buffer: np.ndarray, qdot: np.ndarray, tol: float) -> list[tuple[float, float, int]]:
         """``(residual, slack, active)`` of every level (see :meth:`reports`) for rows in a buffer like this

@@ -9,6 +9,7 @@ Frames and conventions:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -161,7 +162,7 @@ class RobotModel:
         q = np.asarray(q, dtype=float)
         if q.shape != (self.nq,):
             raise ValueError(f"q must have shape ({self.nq},) for joints {self.joint_names}, got {q.shape}")
-        if not np.isfinite(q).all():
+        if not math.isfinite(sum(q.tolist())) and not np.isfinite(q).all():  # (the sum first: it is faster)
             raise ValueError(f"q must be finite, got {q}")
         return q
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Protocol
@@ -72,6 +73,37 @@ class LazyLevelReport(LevelReport):
         return self._values.of(self._level)[2]
 
 
+class LazyLevelReports(Sequence[LevelReport]):
+    """One solve's :class:`LazyLevelReport` per level, made at the first access to any of them (a control loop
+    that never reads the reports does not pay for building them).
+
+    Args:
+        values: the numbers behind the reports.
+        times: each level's wall time [µs].
+        failed_from: the first level whose status is ``Status.FAILED`` (None: every level is OK).
+    """
+
+    def __init__(self, values: ReportValues, times: list[float], failed_from: int | None = None) -> None:
+        self._values, self._times, self._failed_from = values, times, failed_from
+        self._reports: list[LevelReport] | None = None
+
+    def _made(self) -> list[LevelReport]:
+        if self._reports is None:
+            self._reports = [LazyLevelReport(self._values, k, t) for k, t in enumerate(self._times)]
+            for report in self._reports[self._failed_from :] if self._failed_from is not None else ():
+                report.status = Status.FAILED
+        return self._reports
+
+    def __getitem__(self, index):  # noqa: ANN001, ANN204 - int or slice, as for a list
+        return self._made()[index]
+
+    def __len__(self) -> int:
+        return len(self._times)
+
+    def __repr__(self) -> str:
+        return repr(self._made())
+
+
 @dataclass
 class Solution:
     """Joint velocity command of one tick and how it was obtained.
@@ -80,7 +112,8 @@ class Solution:
         qdot: joint velocities [rad/s] (always finite; zeros when the solve failed).
         status: ``Status.OK`` or ``Status.FAILED``.
         solver: name of the solver that produced ``qdot`` (for a fallback chain: the one used).
-        levels: one report per stack level (empty for solvers that do not work level by level).
+        levels: one report per stack level (empty for solvers that do not work level by level); a sequence
+            (a list, or reports made at the first access).
         time_us: total solve time [µs].
         message: why the solve failed, or extra information.
     """
@@ -88,14 +121,14 @@ class Solution:
     qdot: np.ndarray
     status: Status
     solver: str
-    levels: list[LevelReport] = field(default_factory=list)
+    levels: Sequence[LevelReport] = field(default_factory=list)
     time_us: float = 0.0
     message: str = ""
 
     @property
     def ok(self) -> bool:
         """True when the solve succeeded and qdot is finite."""
-        return self.status is Status.OK and math.isfinite(self.qdot.sum())  # (a NaN or ±inf entry: not)
+        return self.status is Status.OK and math.isfinite(sum(self.qdot.tolist()))  # (a NaN or ±inf: not)
 
     @classmethod
     def failed(cls, n: int, solver: str, message: str, time_us: float = 0.0) -> Solution:

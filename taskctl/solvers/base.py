@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from abc import abstractmethod
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -76,7 +77,7 @@ class ClosedFormSolver(Solver):
         """``qdot`` corrected before saturation (unchanged by default; see :class:`PoseFollower`)."""
         return qdot
 
-    def reports(self, qdot: np.ndarray) -> list[LevelReport]:
+    def reports(self, qdot: np.ndarray) -> Sequence[LevelReport]:
         """Per-level reports of the last command at the returned ``qdot`` (none by default)."""
         return []
 

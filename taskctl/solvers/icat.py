@@ -36,7 +36,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from taskctl.solution import LazyLevelReport, LevelReport
+from taskctl.solution import LazyLevelReports
 from taskctl.solvers.base import ClosedFormSolver, elapsed_us
 from taskctl.solvers.regpinv import DEFAULT, Regularization, as_floats, pinv_identity, pinv_pair
 from taskctl.stack import Stack
@@ -345,7 +345,7 @@ class ICAT(ClosedFormSolver):
             for task, _ in level:
                 task.reset()
 
-    def reports(self, qdot: np.ndarray) -> list[LevelReport]:
+    def reports(self, qdot: np.ndarray) -> LazyLevelReports:
         """One report per level of the last solve, at the returned (clamped) ``qdot``."""
         values = _Reports([rows for rows, _ in self._last], qdot.copy())
-        return [LazyLevelReport(values, k, time_us) for k, (_, time_us) in enumerate(self._last)]
+        return LazyLevelReports(values, [time_us for _, time_us in self._last])
