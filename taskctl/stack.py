@@ -6,6 +6,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numba import njit
 
 from taskctl.model import RobotModel
 from taskctl.task import Limit, State, Task, TaskError
@@ -158,7 +159,7 @@ class Stack:
             raise TaskError(
                 f"the hard limits gave bounds of shapes {lower.shape}, {upper.shape} for {n} joints"
             )
-        if not (lower <= upper).all():  # (False for a NaN bound)
+        if not _ordered(lower, upper):  # (False for a NaN bound)
             bad = np.flatnonzero(~(lower <= upper)).tolist()
             limits = ", ".join(limit.name for limit in self.limits)
             raise TaskError(f"the hard limits ({limits}) are NaN or cross at joint indices {bad}")
@@ -172,6 +173,15 @@ class Stack:
     def __repr__(self) -> str:
         levels = "; ".join(", ".join(f"{t.name}×{w:g}" for t, w in lvl.tasks) for lvl in self.levels)
         return f"Stack(limits={[lim.name for lim in self.limits]}, levels=[{levels}])"
+
+
+@njit(cache=True)
+def _ordered(lower: np.ndarray, upper: np.ndarray) -> bool:
+    """``lower ≤ upper`` at every joint (False at a NaN); compiled: the HQP checks the box at every tick."""
+    for i in range(lower.shape[0]):  # noqa: SIM110 - a loop compiles; all() of a generator does not
+        if not lower[i] <= upper[i]:
+            return False
+    return True
 
 
 def _per_level(value: float | Sequence[float], count: int, label: str, positive: bool = False) -> list[float]:

@@ -37,13 +37,29 @@ def _approach(q: np.ndarray, interval: np.ndarray, rate: float, v_max: np.ndarra
     bounds = np.empty((2, q.shape[0]))
     for side in range(2):
         for i in range(q.shape[0]):
-            value = rate * (interval[side, i] - q[i])
-            if value < -v_max[i]:  # (comparisons, so that NaN stays NaN)
-                value = -v_max[i]
-            elif value > v_max[i]:
-                value = v_max[i]
-            bounds[side, i] = value
+            bounds[side, i] = _approach_rate(rate * (interval[side, i] - q[i]), v_max[i])
     return bounds
+
+
+@njit(cache=True)
+def _band_bounds(
+    q: np.ndarray, interval: np.ndarray, rate: float, v_max: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> None:
+    """The approach bounds of ``interval`` with their pushing side cut at 0 (``lower ≤ 0 ≤ upper``: the
+    :class:`JointLimitTask`'s rows) into ``lower``, ``upper`` [rad/s]."""
+    for i in range(q.shape[0]):
+        lower[i] = min(_approach_rate(rate * (interval[0, i] - q[i]), v_max[i]), 0.0)
+        upper[i] = max(_approach_rate(rate * (interval[1, i] - q[i]), v_max[i]), 0.0)
+
+
+@njit(cache=True)
+def _approach_rate(value: float, v_max: float) -> float:
+    """``value`` clipped to ``[−v_max, v_max]`` (by comparisons, so that NaN stays NaN)."""
+    if value < -v_max:
+        return -v_max
+    if value > v_max:
+        return v_max
+    return value
 
 
 class _Interval:
@@ -74,6 +90,13 @@ class _Interval:
     def approach(self, q: np.ndarray, fraction: float, dt: float) -> np.ndarray:
         """:func:`approach_bounds` of this interval at ``q``: rows ``[lower; upper]`` (2×n) [rad/s]."""
         return _approach(q, self.bounds, fraction / dt, self.source[2])
+
+    def band_into(
+        self, q: np.ndarray, fraction: float, dt: float, lower: np.ndarray, upper: np.ndarray
+    ) -> None:
+        """The approach bounds cut at 0 on their pushing side (the :class:`JointLimitTask`'s rows) into
+        ``lower``, ``upper`` (n,) [rad/s]."""
+        _band_bounds(q, self.bounds, fraction / dt, self.source[2], lower, upper)
 
 
 def _check_fraction(fraction: float) -> float:
@@ -182,9 +205,8 @@ class JointLimitTask(Constraint):
         """Fast path (see :meth:`Task.write_rows`): the bounds into ``out`` (A stays I)."""
         if out.lower.shape != (state.model.nq,):
             return False
-        approach = self._approach(state)
-        np.minimum(approach[0], 0.0, out=out.lower)
-        np.maximum(approach[1], 0.0, out=out.upper)
+        self._interval = _Interval.of(state.model, self.margin, self._interval)
+        self._interval.band_into(state.q, self.fraction, state.dt, out.lower, out.upper)
         return True
 
     def _approach(self, state: State) -> np.ndarray:

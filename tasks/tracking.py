@@ -148,11 +148,15 @@ class FrameTarget(PoseTask):
 
     def _error_into(self, model: RobotModel, out: np.ndarray) -> None:
         """:meth:`error` into ``out`` (6,)."""
+        current = model.data.oMf[model.frame_id(self.frame)]
+        pose_error_into(*self._target_arrays(), current.rotation, current.translation, out)
+
+    def _target_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The target's rotation (3×3) and translation (3,) [m]."""
         target = self.target
         if target is None:
             raise RuntimeError(f"{self.name}: no target set (call set_target or set_target_from_model)")
-        current = model.data.oMf[model.frame_id(self.frame)]
-        pose_error_into(target.rotation, target.translation, current.rotation, current.translation, out)
+        return target.rotation, target.translation
 
     def _masked_rows(self, J: np.ndarray, desired: np.ndarray, error: np.ndarray) -> Rows:
         """Equality rows ``J·qdot = desired`` restricted to the mask, with error and feed-forward metadata."""
@@ -191,9 +195,9 @@ class FramePose(FrameTarget):
             return False  # (another model; or a 6-joint Jacobian that was the identity)
         rows = self._rows
         if rows is None:
-            out.A[:] = J
-            self._error_into(state.model, out.lower)
-            _clik(self.twist, self.accel, 0.5 * state.dt, self._gain, out.lower, out.lower)
+            current = state.model.data.oMf[state.model.frame_id(self.frame)]
+            pose = (*self._target_arrays(), current.rotation, current.translation)
+            _clik_rows(J, *pose, self.twist, self.accel, 0.5 * state.dt, self._gain, out.A, out.lower)
         else:
             np.take(J, rows, axis=0, out=out.A)
             np.take(self._desired(self.pose_error(state.model), state.dt), rows, out=out.lower)
@@ -223,6 +227,27 @@ class FrameOrientation(FramePose):
     (3,) [rad]."""
 
     mask: Mask = field(default="orientation", init=False)
+
+
+@njit(cache=True)
+def _clik_rows(
+    J: np.ndarray,
+    R_ref: np.ndarray,
+    p_ref: np.ndarray,
+    R_cur: np.ndarray,
+    p_cur: np.ndarray,
+    twist: np.ndarray,
+    accel: np.ndarray,
+    half_dt: float,
+    gain: np.ndarray,
+    A: np.ndarray,
+    desired: np.ndarray,
+) -> None:
+    """:class:`FramePose`'s full rows in one pass: ``A = J`` and ``desired`` = the CLIK rate of the pose
+    error between ``(R_ref, p_ref)`` and ``(R_cur, p_cur)`` (see :func:`_clik`)."""
+    A[:] = J
+    pose_error_into(R_ref, p_ref, R_cur, p_cur, desired)
+    _clik(twist, accel, half_dt, gain, desired, desired)
 
 
 @njit(cache=True)
