@@ -173,14 +173,13 @@ class SelfCollisionAvoidance(Constraint):
         frame [m]). Raises ``ValueError`` like :meth:`rows`."""
         candidates, found = self._query(state, below)
         order = np.argsort(found[:, 0])
-        order = order[found[order, 0] < below]
         near = found[order]
         return candidates[order], near[:, 0], near[:, 1:4], near[:, 4:7], near[:, 7:]
 
     def _query(self, state: State, below: float) -> tuple[np.ndarray, np.ndarray]:
-        """The broad phase's candidates (k,) below ``below`` and coal's results for them (k×10, a row per
-        candidate: distance, normal, witness points on a and on b); ``ValueError`` on a foreign model or
-        anything non-finite."""
+        """The pairs (k,) closer than ``below`` [m] and coal's results for them (k×10, a row per pair:
+        distance, normal, witness points on a and on b), in the broad phase's order; ``ValueError`` on a
+        foreign model or anything non-finite."""
         model = state.model
         if model is not self.model:
             raise ValueError(f"{self.name} serves {self.model.name}, not the model of this state")
@@ -189,18 +188,25 @@ class SelfCollisionAvoidance(Constraint):
             candidates = self._broad.candidates(q, model.data, below)
         except ValueError as exc:
             raise ValueError(f"{self.name}: {exc}") from None
-        found = np.empty((candidates.size, 10))  # per candidate: d, normal, p_a, p_b
+        found = np.empty((candidates.size, 10))  # per pair: d, normal, p_a, p_b
+        kept = 0
         if candidates.size:
             geometry, data = self._geometry, self._data
             pin.updateGeometryPlacements(model.model, model.data, geometry, data)
-            for row, pair in zip(found, candidates.tolist(), strict=True):
+            for pair in candidates.tolist():
                 result = pin.computeDistance(geometry, data, pair)
+                if result.min_distance >= below:  # (a candidate of the broad phase only; NaN is kept)
+                    continue
+                row = found[kept]
                 row[0] = result.min_distance
                 row[1:4], row[4:7], row[7:] = (
                     result.normal,
                     result.getNearestPoint1(),
                     result.getNearestPoint2(),
                 )
+                candidates[kept] = pair
+                kept += 1
+            candidates, found = candidates[:kept], found[:kept]
             if not math.isfinite(found.sum()):
                 bad = candidates[~np.isfinite(found.sum(axis=1))]
                 names = [self.pair_names[j] for j in bad]
@@ -362,14 +368,17 @@ def _broad_phase(
     their count, or -1 on a non-finite placement or size (compiled: it runs at every tick over every pair).
     ``world`` receives each box's world placement ``[R | centre]``. The spheres' gap is tried first (cheaper,
     and looser: a pair they keep far is far)."""
+    total = 0.0  # (of every placement and size: finite exactly when each is)
     for g in range(slot.shape[0]):
         H, B = placements[slot[g]], boxes[g]
         for r in range(3):
             for c in range(4):
                 value = H[r, 0] * B[0, c] + H[r, 1] * B[1, c] + H[r, 2] * B[2, c]
                 world[g, r, c] = value + H[r, 3] if c == 3 else value
-        if not np.isfinite(world[g].sum() + B[3].sum()):
-            return -1
+                total += 0.0 * world[g, r, c]
+        total += 0.0 * (B[3, 0] + B[3, 1] + B[3, 2] + B[3, 3])
+    if not np.isfinite(total):
+        return -1
     count = 0
     for k in range(pairs.shape[0]):
         a, b = pairs[k, 0], pairs[k, 1]
@@ -378,7 +387,8 @@ def _broad_phase(
             world[a, 1, 3] - world[b, 1, 3],
             world[a, 2, 3] - world[b, 2, 3],
         )
-        if np.sqrt(dx * dx + dy * dy + dz * dz) - boxes[a, 3, 3] - boxes[b, 3, 3] >= below:
+        reach = boxes[a, 3, 3] + boxes[b, 3, 3] + below  # (the spheres' gap ≥ below: centres ≥ reach apart)
+        if reach >= 0.0 and dx * dx + dy * dy + dz * dz >= reach * reach:
             continue
         bound = max(
             _box_gap(world[a], boxes[a, 3], world[b], boxes[b, 3, 3]),
