@@ -12,7 +12,10 @@ collision avoidance against mink without, and with against with. ``hqp-daqp-qp-o
 by its backend (no closed form, no compiled active-set method). A scaling sweep times the HQP (daqp) with
 1 to 6 levels and with 7 vs 14 DoF (both arms, one FramePose per gripper). ``bimanual-collision`` is the
 bimanual stack (``tasks.bimanual_stack``: both grippers, self-collision avoidance on both arms) with the
-grippers 15 cm apart, so that arm-arm pairs are inside their influence distance and give rows at every tick.
+grippers 15 cm apart, so that arm-arm pairs are inside their influence distance and give rows at every tick;
+``dof-7-collision`` is its left arm alone in the same reach (the standard stack; its arm-torso pairs give
+about half the rows), the 7-DoF tick with as much collision work per arm. (``dof-7`` follows a circle where
+no pair is near: the 14-DoF goal is checked against both.)
 
 All configurations replay the same recorded trajectory (joint positions and targets of a closed-loop run) and
 are interleaved round-robin, tick by tick, so that machine noise hits all of them alike. Target updates are
@@ -249,6 +252,9 @@ def configurations(ticks: int) -> dict[str, Config]:
     close = baxter.load("both")
     trajectory_close = record(close, GRIPPERS, ticks, Q_CLOSE)
     configs["bimanual-collision"] = hqp_tick(close, bimanual_stack(close), trajectory_close)
+    left_close = baxter.load("left")
+    trajectory_left_close = record(left_close, ("left_gripper",), ticks, Q_CLOSE[:7])
+    configs["dof-7-collision"] = hqp_tick(left_close, standard_stack(left_close), trajectory_left_close)
     return configs
 
 
@@ -277,16 +283,24 @@ def arm_configurations(name: str, ticks: int) -> dict[str, Config]:
     return configs
 
 
-def collision_rows(ticks: int, every: int = 10) -> tuple[float, int]:
-    """Mean and smallest number of self-collision rows over ``bimanual-collision``'s replayed states."""
-    model = baxter.load("both")
-    trajectory = record(model, GRIPPERS, ticks, Q_CLOSE)
-    task = bimanual_stack(model).task("SelfCollisionAvoidance")
-    counts = []
-    for q in trajectory.q[::every]:
-        model.update(q)
-        counts.append(task.rows(State(model, q, np.zeros(model.nq), DT)).m)
-    return float(np.mean(counts)), int(min(counts))
+def collision_rows(ticks: int, every: int = 10) -> dict[str, tuple[float, int]]:
+    """Mean and smallest number of self-collision rows over the replayed states of ``bimanual-collision`` and
+    of ``dof-7-collision`` (its left arm alone)."""
+    counts: dict[str, tuple[float, int]] = {}
+    for name, arms, frames, q0 in (
+        ("bimanual-collision", "both", GRIPPERS, Q_CLOSE),
+        ("dof-7-collision", "left", ("left_gripper",), Q_CLOSE[:7]),
+    ):
+        model = baxter.load(arms)
+        trajectory = record(model, frames, ticks, q0)
+        stack = bimanual_stack(model) if arms == "both" else standard_stack(model)
+        task = stack.task("SelfCollisionAvoidance")
+        rows = []
+        for q in trajectory.q[::every]:
+            model.update(q)
+            rows.append(task.rows(State(model, q, np.zeros(model.nq), DT)).m)
+        counts[name] = float(np.mean(rows)), int(min(rows))
+    return counts
 
 
 def measure(configs: dict[str, Config], iterations: int, warmup: int) -> dict[str, list[float]]:
@@ -357,6 +371,11 @@ def checks(rows: list[dict[str, float | str]]) -> list[tuple[str, bool, str]]:
             f"ratio {med['bimanual-collision'] / med['dof-7']:.2f}",
         ),
         (
+            "bimanual-collision ≤ 2 × dof-7-collision",
+            med["bimanual-collision"] <= 2.0 * med["dof-7-collision"],
+            f"ratio {med['bimanual-collision'] / med['dof-7-collision']:.2f}",
+        ),
+        (
             "levels: at most linear growth",
             per_level[-1] <= 6.0 * per_level[0],
             f"levels-6 / levels-1 = {per_level[-1] / per_level[0]:.2f} (linear: ≤ 6)",
@@ -393,10 +412,8 @@ def run(args: argparse.Namespace) -> int:
         times = f"{row['median_us']:>10.1f} {row['p99_us']:>10.1f} {row['mean_us']:>10.1f}"
         print(f"{row['name']:<32} {times} {shown:>10}".rstrip())
     if robot == "baxter":
-        mean_rows, fewest = collision_rows(ticks)
-        print(
-            f"bimanual-collision: {mean_rows:.1f} self-collision rows a tick on average (at least {fewest})"
-        )
+        for name, (mean_rows, fewest) in collision_rows(ticks).items():
+            print(f"{name}: {mean_rows:.1f} self-collision rows a tick on average (at least {fewest})")
     goals = checks(rows) if robot == "baxter" else mink_ratio(rows)
     for label, ok, detail in goals:
         print(f"{'PASS' if ok else 'MISS'}  {label}: {detail}")

@@ -188,25 +188,24 @@ class SelfCollisionAvoidance(Constraint):
             candidates = self._broad.candidates(q, model.data, below)
         except ValueError as exc:
             raise ValueError(f"{self.name}: {exc}") from None
-        found = np.empty((candidates.size, 10))  # per pair: d, normal, p_a, p_b
-        kept = 0
-        if candidates.size:
-            geometry, data = self._geometry, self._data
-            pin.updateGeometryPlacements(model.model, model.data, geometry, data)
-            for pair in candidates.tolist():
-                result = pin.computeDistance(geometry, data, pair)
-                if result.min_distance >= below:  # (a candidate of the broad phase only; NaN is kept)
-                    continue
-                row = found[kept]
-                row[0] = result.min_distance
-                row[1:4], row[4:7], row[7:] = (
-                    result.normal,
-                    result.getNearestPoint1(),
-                    result.getNearestPoint2(),
-                )
-                candidates[kept] = pair
-                kept += 1
-            candidates, found = candidates[:kept], found[:kept]
+        if candidates.size == 0:
+            return candidates, np.empty((0, 10))
+        geometry, data = self._geometry, self._data
+        pin.updateGeometryPlacements(model.model, model.data, geometry, data)
+        pairs, distances, normals, on_a, on_b = [], [], [], [], []
+        for pair in candidates.tolist():
+            result = pin.computeDistance(geometry, data, pair)
+            if result.min_distance >= below:  # (a candidate of the broad phase only; NaN is kept)
+                continue
+            pairs.append(pair)
+            distances.append(result.min_distance)
+            normals.append(result.normal)
+            on_a.append(result.getNearestPoint1())
+            on_b.append(result.getNearestPoint2())
+        found = np.empty((len(pairs), 10))  # per pair: d, normal, p_a, p_b
+        candidates = np.array(pairs, dtype=np.int64)
+        if pairs:
+            found[:, 0], found[:, 1:4], found[:, 4:7], found[:, 7:] = distances, normals, on_a, on_b
             if not math.isfinite(found.sum()):
                 bad = candidates[~np.isfinite(found.sum(axis=1))]
                 names = [self.pair_names[j] for j in bad]

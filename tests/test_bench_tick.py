@@ -15,6 +15,7 @@ from taskctl.cli import main
 
 NAMES = {"hqp-daqp", "hqp-daqp-no-collision", "hqp-proxqp", "hqp-osqp", "mink-daqp", "dof-7", "dof-14"}
 NAMES |= {"hqp-daqp-saturated", "mink-daqp-saturated", "bimanual-collision", "mink-daqp-collision"}
+NAMES |= {"dof-7-collision"}
 NAMES |= {"hqp-daqp-saturated-no-collision", "mink-daqp-saturated-collision"} | {
     f"levels-{k}" for k in range(1, 7)
 }
@@ -28,7 +29,7 @@ def test_short_run_writes_every_configuration(tmp_path: Path, capsys: pytest.Cap
     assert set(rows) >= NAMES
     for row in rows.values():
         assert 0 < row["median_us"] <= row["p99_us"]
-    assert len(payload["goals"]) == 7
+    assert len(payload["goals"]) == 8
     assert 0.0 <= rows["hqp-daqp"]["qp_share"] <= 1.0 and rows["mink-daqp"]["qp_share"] is None
     printed = capsys.readouterr().out
     assert "hqp-daqp" in printed and "mink-daqp" in printed
@@ -62,7 +63,7 @@ def test_goal_checks() -> None:
     }
     medians |= {"hqp-daqp-saturated": 40.0, "mink-daqp-saturated-collision": 100.0}
     medians |= {"hqp-daqp-saturated-no-collision": 30.0, "mink-daqp-saturated": 70.0}
-    medians |= {"dof-7": 30.0, "dof-14": 50.0, "bimanual-collision": 59.0}
+    medians |= {"dof-7": 30.0, "dof-14": 50.0, "bimanual-collision": 59.0, "dof-7-collision": 40.0}
     medians |= {f"levels-{k}": 10.0 * k for k in range(1, 7)}
     rows = [{"name": name, "median_us": value} for name, value in medians.items()]
     assert all(ok for _, ok, _ in tick.checks(rows))
@@ -71,8 +72,10 @@ def test_goal_checks() -> None:
     assert [ok for _, ok, _ in tick.checks(rows)][:4] == [True, False, True, True]
     by_name["mink-daqp-saturated"]["median_us"] = 50.0  # 30 > 0.5 × 50 (no collision on either side)
     assert not tick.checks(rows)[2][1]
-    by_name["bimanual-collision"]["median_us"] = 61.0  # > 2 × 30
-    assert not tick.checks(rows)[5][1]
+    by_name["bimanual-collision"]["median_us"] = 61.0  # > 2 × 30, ≤ 2 × 40
+    assert [ok for _, ok, _ in tick.checks(rows)][5:7] == [False, True]
+    by_name["bimanual-collision"]["median_us"] = 81.0  # > 2 × 40
+    assert not tick.checks(rows)[6][1]
 
 
 def test_arguments() -> None:
@@ -82,6 +85,7 @@ def test_arguments() -> None:
     assert args.iterations > 0 and args.json is None
 
 
-def test_bimanual_collision_states_have_active_arm_pairs() -> None:
-    mean_rows, fewest = tick.collision_rows(30, every=5)
-    assert fewest >= 1 and mean_rows >= 2
+def test_collision_configurations_have_active_pairs() -> None:
+    counts = tick.collision_rows(30, every=5)
+    (both, fewest_both), (one, fewest_one) = counts["bimanual-collision"], counts["dof-7-collision"]
+    assert fewest_both >= 1 and both >= 2 and fewest_one >= 1 and one >= 1
