@@ -129,18 +129,16 @@ def test_a_scenario_without_its_data_is_a_noted_skip(tmp_path) -> None:
 @pytest.mark.slow
 def test_self_collision_keeps_the_hqp_and_the_pose_followers_out() -> None:
     """The HQP keeps d_s (kinematic, where the command is the state) and tracks the free part of the
-    reference; the Jacobian transpose keeps the collision rows too (a Constraint: its least-norm correction
-    of the command), less tightly than the HQP: where several near-parallel rows hold at once (a finger
-    against two of the torso's boxes) its correction conflicts and saturates, and it goes in, but far less
-    than without the rows (with the smooth entry 78 ticks and 26 mm deep; with the plain damper rows 0;
-    without rows 302 and 61 mm: which pass it gets through is chaotic, an entry speed of 0.3 m/s gave 104)."""
+    reference; the pose followers keep the collision rows too (Constraints: the command projected onto
+    them), also where several nearly parallel rows hold at once (a finger against two of the torso's
+    boxes), and go in without them."""
     hqp = run_job(Job("self-collision", "hqp", kinematic=True)).metrics
     assert hqp["penetrations"] == 0 and hqp["min_distance_m"] >= 0.01 - 1e-5
     assert hqp["pos_err_free_rms_m"] < 2e-3 < hqp["pos_err_max_m"]  # (the torso stops it)
-    kept = run_job(Job("self-collision", "jtranspose", kinematic=True)).metrics
+    for solver in ("jtranspose", "analytic6"):
+        kept = run_job(Job("self-collision", solver, kinematic=True)).metrics
+        assert kept["penetrations"] == 0 and kept["min_distance_m"] >= 0.01 - 1e-5, solver
     free = run_job(
         Job("self-collision", "jtranspose", kinematic=True, params=(("collision", False),))
     ).metrics
-    assert kept["min_distance_m"] < 0.01 and free["min_distance_m"] < 0.0
-    assert kept["penetrations"] < 0.5 * free["penetrations"]
-    assert kept["min_distance_m"] > 0.5 * free["min_distance_m"]
+    assert free["penetrations"] > 0 and free["min_distance_m"] < 0.0

@@ -5,7 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import piqp
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from solver_cases import TASK, FixedRows, arm_stack, make_state
 
 from taskctl.solution import Status
@@ -129,6 +132,57 @@ def test_keep_rows_is_the_least_norm_correction() -> None:
     np.testing.assert_array_equal(
         keep_rows(np.array([0.5, 0.2, 1.0]), A, lower, upper), [0.5, 0.2, 1.0]
     )  # nothing to do
+
+
+def test_nearly_parallel_rows_are_kept_by_a_small_correction() -> None:
+    """Two rows 1e-6 rad apart, both crossed, with bounds 1e-3 apart: held at their bounds together they
+    would ask for x₂ = 1e-3/1e-6; the nearest point that keeps them is a correction of about 1."""
+    A = np.array([[1.0, 0.0], [1.0, 1e-6]])
+    lower, upper = np.array([1.0, 1.001]), np.full(2, np.inf)
+    kept = keep_rows(np.zeros(2), A, lower, upper)
+    assert np.all(A @ kept >= lower - 1e-9) and np.linalg.norm(kept) < 1.002
+
+
+def test_conflicting_rows_are_met_in_the_least_squares_sense() -> None:
+    A = np.array([[1.0, 0.0], [1.0, 0.0]])
+    kept = keep_rows(np.array([3.0, 2.0]), A, np.array([-np.inf, 1.0]), np.array([0.0, np.inf]))
+    np.testing.assert_allclose(kept, [0.5, 2.0])  # x₁ ≤ 0 and x₁ ≥ 1: halfway; x₂ untouched
+
+
+@st.composite
+def feasible_rows(draw: st.DrawFn) -> tuple[np.ndarray, ...]:
+    """A command and rows that some point meets: scaled 1e-2..1e2, duplicated, one-sided and equality rows."""
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    n, m = draw(st.integers(1, 14)), draw(st.integers(1, 20))
+    A = rng.normal(size=(m, n)) * 10.0 ** rng.uniform(-2.0, 2.0, size=(m, 1))
+    if m > 2 and draw(st.booleans()):
+        A[1] = A[0] + 1e-5 * rng.normal(size=n)  # (nearly parallel)
+    value = A @ rng.normal(size=n)
+    lower = value - rng.uniform(0.0, 1.0, size=m) * (rng.random(m) < 0.9)
+    upper = value + rng.uniform(0.0, 1.0, size=m) * (rng.random(m) < 0.9)
+    lower[rng.random(m) < 0.3] = -np.inf
+    upper[rng.random(m) < 0.3] = np.inf
+    return 3.0 * rng.normal(size=n), A, lower, upper
+
+
+@settings(max_examples=500, deadline=None, derandomize=True, database=None)
+@given(case=feasible_rows())
+def test_kept_rows_are_the_projection_onto_the_rows(case: tuple[np.ndarray, ...]) -> None:
+    """The kept command meets every row and is the nearest such point (against PIQP's projection)."""
+    qdot, A, lower, upper = case
+    kept = keep_rows(qdot, A, lower, upper)
+    scale = float(np.abs(A).max())
+    assert np.all(A @ kept >= lower - 1e-8 * scale) and np.all(A @ kept <= upper + 1e-8 * scale)
+    solver = piqp.DenseSolver()
+    solver.settings.eps_abs = solver.settings.eps_rel = 1e-10
+    n = qdot.shape[0]
+    free, none = np.full(n, np.inf), np.zeros((0, n), order="F")
+    solver.setup(
+        np.eye(n, order="F"), -qdot, none, np.zeros(0), np.asfortranarray(A), lower, upper, -free, free
+    )
+    assert solver.solve() == piqp.PIQP_SOLVED
+    nearest = np.linalg.norm(np.array(solver.result.x) - qdot)
+    assert np.linalg.norm(kept - qdot) <= nearest + 1e-7 * max(1.0, nearest)
 
 
 def test_pose_rows_needs_a_six_dimensional_pose_task() -> None:

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from taskctl import hqp_active_set
 from taskctl.solution import LevelReport, Solution, Solver, Status
 from taskctl.stack import Stack
 from taskctl.task import (
@@ -222,10 +223,19 @@ def hold_rows(
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`keep_rows` and the mask of the rows it holds at a bound.
 
-    Active set: the rows outside their bounds are held at the crossed bound by the least-norm correction of
-    the current command, then the remaining rows are checked again; at most one pass per row. A zero column
-    of ``A`` (a locked joint) is never moved. Conflicting rows are met in the least-squares sense.
+    The correction is the projection of ``qdot`` onto the rows' polyhedron, ``argmin ‖x − qdot‖`` subject
+    to ``lower ≤ A·x ≤ upper``, by the HQP's compiled dual active-set method (:mod:`taskctl.hqp_active_set`):
+    nearly parallel rows at their bounds together are as well posed as any others. When no ``x`` meets
+    every row (conflicting rows; also rows parallel to about 1e-6 whose opposite bounds leave a slab thinner
+    than rounding resolves) the method declines, and an active-set pass meets them in the least-squares
+    sense instead: the rows outside their bounds are held at the crossed bound by the least-norm correction,
+    the others checked again, at most one pass per row. Either way a zero column of ``A`` (a locked joint)
+    is never moved.
     """
+    projected = _projection(qdot, A, lower, upper)
+    if projected is not None:
+        value = A @ projected
+        return projected, (value <= lower + KEEP_TOLERANCE) | (value >= upper - KEEP_TOLERANCE)
     held = np.zeros(A.shape[0], dtype=bool)
     target = np.zeros(A.shape[0])
     for _ in range(A.shape[0]):
@@ -241,6 +251,20 @@ def hold_rows(
         gram[np.diag_indices_from(gram)] += 1e-12 * (1.0 + np.trace(gram))
         qdot = qdot + Ah.T @ np.linalg.solve(gram, target[held] - Ah @ qdot)
     return qdot, held
+
+
+def _projection(qdot: np.ndarray, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray | None:
+    """The point of ``{x : lower ≤ A·x ≤ upper}`` nearest to ``qdot``, or None when the active-set method
+    declines (rows that no x meets)."""
+    n = qdot.shape[0]
+    floats, ints = hqp_active_set.workspace_size(n)
+    unbounded = np.full(n, np.inf)
+    x = np.empty(n)
+    A, lower, upper = (np.ascontiguousarray(a, dtype=float) for a in (A, lower, upper))
+    scratch, active = np.empty(floats), np.empty(ints, dtype=np.int64)
+    if not hqp_active_set.solve(np.eye(n), -qdot, A, lower, upper, -unbounded, unbounded, x, scratch, active):
+        return None
+    return x
 
 
 def pose_rows(task: Task, state: State) -> Rows:
