@@ -94,7 +94,7 @@ class LazyLevelReports(Sequence[LevelReport]):
                 report.status = Status.FAILED
         return self._reports
 
-    def __getitem__(self, index):  # noqa: ANN001, ANN204 - int or slice, as for a list
+    def __getitem__(self, index: int | slice) -> LevelReport | list[LevelReport]:  # type: ignore[override]
         return self._made()[index]
 
     def __len__(self) -> int:
