@@ -253,9 +253,11 @@ def solve_level(
 
     The closed-form step minimises ``½ Σ w‖E·x − b‖² + ½ λ‖x‖²`` over ``x + Z·dz`` (Cholesky), ignoring
     the level's inequality rows; it is optimal when the result satisfies them, the box and the fixed rows
-    (within ``tol``). ``singular`` is ``(λ_s², ε)`` of :func:`_damp_singular_directions` (λ_s² = 0: off).
-    A level whose inequality rows are the joint velocities (``C = I``) while only the box is fixed is solved
-    joint by joint instead (see :func:`_joint_level`)."""
+    (within ``tol``). ``singular`` is ``(λ_s², ε)`` of :func:`_damp_singular_directions` (λ_s² = 0: off);
+    when the box would cut that step short (Z the identity), the damping is derived again with each joint
+    weighted by the share of its step the box leaves. A level whose inequality rows are the joint
+    velocities (``C = I``) while only the box is fixed is solved joint by joint instead (see
+    :func:`_joint_level`)."""
     x, lo, hi, grad, dz, candidate, Z, Z_next, H, L, Q, G, G_lo, G_hi, Ez, A = v
     r, identity = wi[FREE], wi[IDENTITY] == 1
     if r == 0:
@@ -268,9 +270,16 @@ def solve_level(
     _project(E, Z, r, identity, Ez)
     ok = _normal_equations(E, b, ew, Ez, x, Z, r, identity, damping, H, grad)
     if ok and singular[0] > 0.0 and E.shape[0]:
-        _damp_singular_directions(
-            Ez[: E.shape[0]], ew, x, Z, r, identity, damping, singular, H, grad, L, Q, candidate
-        )
+        level = (Ez[: E.shape[0]], ew, x, Z, r, identity, damping, singular, H, grad, L, Q, candidate)
+        _damp_singular_directions(*level, False, dz)
+        # A step that the box cuts short: its joints count as much as it leaves them (dz: the weights).
+        if (
+            identity
+            and _cholesky_solve(H[:r, :r], L[:r, :r], grad[:r], dz[:r])
+            and _room_scales(x, lo, hi, dz)
+        ):
+            _normal_equations(E, b, ew, Ez, x, Z, r, identity, damping, H, grad)
+            _damp_singular_directions(*level, True, dz)
     if ok and closed_form:
         ok = _cholesky_solve(H[:r, :r], L[:r, :r], grad[:r], dz[:r])
     if not (ok and closed_form):
@@ -349,23 +358,42 @@ def _fix(
     wi: np.ndarray,
 ) -> None:
     """Keep a level's inequality rows, relaxed to contain what they reached at ``x`` (no row may get
-    worse; joint-space rows narrow the box), and its equality rows' values: restrict ``Z`` to the null
-    space of ``Ez = E·Z`` (directions whose QR pivot is below ``rank_tol`` times the largest, or 1, are
-    free)."""
+    worse; joint-space rows narrow the box, also among other rows), and its equality rows' values: restrict
+    ``Z`` to the null space of ``Ez = E·Z`` (directions whose QR pivot is below ``rank_tol`` times the
+    largest, or 1, are free)."""
     n = x.shape[0]
     if joint_c:
         _narrow_box(lo, hi, lower, upper, x)
     else:
         g = wi[FIXED]
         for i in range(C.shape[0]):
+            j = _unit_column(C, i)
+            if j >= 0:  # (the row is joint j's velocity: it narrows the box)
+                lo[j] = max(lo[j], min(lower[i], x[j]))
+                hi[j] = min(hi[j], max(upper[i], x[j]))
+                continue
             value = 0.0
             for j in range(n):
-                G[g + i, j] = C[i, j]
+                G[g, j] = C[i, j]
                 value += C[i, j] * x[j]
-            G_lo[g + i], G_hi[g + i] = min(lower[i], value), max(upper[i], value)
-        wi[FIXED] = g + C.shape[0]
+            G_lo[g], G_hi[g] = min(lower[i], value), max(upper[i], value)
+            g += 1
+        wi[FIXED] = g
     if E.shape[0] and wi[FREE]:
         _restrict_null_space(Ez[: E.shape[0]], Z, Z_next, Q, A, rank_tol, wi)
+
+
+@njit(cache=True)
+def _unit_column(C: np.ndarray, i: int) -> int:
+    """The joint j of a row ``C[i] = e_jᵀ`` (one entry 1, the others 0), else -1."""
+    j = -1
+    for c in range(C.shape[1]):
+        if C[i, c] == 0.0:
+            continue
+        if C[i, c] != 1.0 or j >= 0:
+            return -1
+        j = c
+    return j
 
 
 @njit(cache=True)
@@ -451,10 +479,18 @@ def _damp_singular_directions(
     M: np.ndarray,
     V: np.ndarray,
     Zx: np.ndarray,
+    scaled: bool,
+    scale: np.ndarray,
 ) -> None:
     """Add ``λ_s²·(1 − σ²/ε²)²·(v·(Zᵀx + dz))²/2`` to the level's objective for every right singular
     direction ``v`` of ``J = W^½·Ez`` whose singular value σ is below ε (``singular = (λ_s², ε)``): damping
     where the rows are nearly singular, and only there (the full λ_s² at σ = 0, nothing from σ = ε on).
+
+    With ``scaled`` (Z the identity), the columns of J are first weighted by ``scale`` (the share of its step
+    that the box leaves each joint, see :func:`_room_scales`), and each damped direction is ``S·v``
+    normalised: a joint that the box stops (a joint-limit band's edge) counts as little as it can move, so a
+    direction that is singular for the joints left is damped too (otherwise only λ damps it, and the command
+    swings between its velocity limits tick after tick, e.g. an arm stretched while w1 sits at its band).
 
     A bound checks first, cheaply, that no σ is below ε (``σ_min² ≥ 1/trace((J·Jᵀ)⁻¹)``, Cholesky); only
     otherwise are the singular directions computed (Jacobi eigen-decomposition of ``JᵀJ``). Uses ``M``,
@@ -462,18 +498,20 @@ def _damp_singular_directions(
     strength, threshold = singular
     m = Ez.shape[0]
     k = min(m, r)  # the singular values of the row space
-    if _smallest_eigenvalue_bound(Ez, ew, r, damping, H, M, V) >= threshold * threshold:
+    if _smallest_eigenvalue_bound(Ez, ew, r, damping, H, M, V, scaled, scale) >= threshold * threshold:
         return
     for i in range(r):
         for j in range(r):
             M[i, j] = H[i, j] - (damping if i == j else 0.0)
+            if scaled:
+                M[i, j] *= scale[i] * scale[j]
     _symmetric_eigen(M[:r, :r], V[:r, :r])
     order = np.argsort(np.diag(M[:r, :r]))[::-1]
     for i in range(r):
         Zx[i] = x[i] if identity else _column_dot(Z, i, x)
     for index in order[:k]:
         s2 = max(M[index, index], 0.0)
-        if s2 >= threshold * threshold:
+        if s2 >= threshold * threshold or (scaled and not _scaled_direction(V, index, scale, r)):
             continue
         weight = strength * (1.0 - s2 / (threshold * threshold)) ** 2
         along = 0.0
@@ -485,13 +523,56 @@ def _damp_singular_directions(
                 H[i, j] += weight * V[i, index] * V[j, index]
 
 
+#: The speed [rad/s] below which a step counts as no step in :func:`_room_scales` (so that its weights are
+#: continuous at a zero step).
+SMALL_STEP = 1e-3
+
+
+@njit(cache=True)
+def _room_scales(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, dz: np.ndarray) -> bool:
+    """Replace the step ``dz`` (Z the identity) by each joint's weight in the singularity analysis: 1 when
+    the box leaves the joint room for its step from ``x``, else the share it leaves,
+    ``(room + δ)/(|dz| + δ)`` (``room`` on the step's side, δ = :data:`SMALL_STEP`). True when some weight is
+    below 1."""
+    reduced = False
+    for i in range(x.shape[0]):
+        room = max(hi[i] - x[i] if dz[i] > 0.0 else x[i] - lo[i], 0.0)
+        step = abs(dz[i])
+        dz[i] = 1.0 if room >= step else (room + SMALL_STEP) / (step + SMALL_STEP)
+        reduced = reduced or dz[i] < 1.0
+    return reduced
+
+
+@njit(cache=True)
+def _scaled_direction(V: np.ndarray, index: int, scale: np.ndarray, r: int) -> bool:
+    """Column ``index`` of V ← ``S·v`` normalised (the joint-space direction of a singular direction of the
+    weighted rows ``J·S``); False (V unchanged) when ``S·v`` vanishes (excluded joints only)."""
+    norm2 = 0.0
+    for i in range(r):
+        norm2 += (scale[i] * V[i, index]) ** 2
+    if not norm2 > 1e-12:
+        return False
+    norm = np.sqrt(norm2)
+    for i in range(r):
+        V[i, index] = scale[i] * V[i, index] / norm
+    return True
+
+
 @njit(cache=True)
 def _smallest_eigenvalue_bound(
-    Ez: np.ndarray, ew: np.ndarray, r: int, damping: float, H: np.ndarray, M: np.ndarray, L: np.ndarray
+    Ez: np.ndarray,
+    ew: np.ndarray,
+    r: int,
+    damping: float,
+    H: np.ndarray,
+    M: np.ndarray,
+    L: np.ndarray,
+    scaled: bool,
+    scale: np.ndarray,
 ) -> float:
-    """A lower bound on the smallest squared singular value of the row space of ``J = W^½·Ez``:
-    ``1/trace(G⁻¹)`` of its Gram matrix G (``J·Jᵀ`` when it has at most r rows, else ``JᵀJ = H − λI``);
-    0 when G is singular."""
+    """A lower bound on the smallest squared singular value of the row space of ``J = W^½·Ez`` (its columns
+    weighted by ``scale`` if ``scaled``): ``1/trace(G⁻¹)`` of its Gram matrix G (``J·Jᵀ`` when it has at
+    most r rows, else ``JᵀJ = H − λI``); 0 when G is singular."""
     m = Ez.shape[0]
     k = min(m, r)
     for i in range(k):
@@ -499,10 +580,12 @@ def _smallest_eigenvalue_bound(
             if m <= r:
                 value = 0.0
                 for c in range(r):
-                    value += Ez[i, c] * Ez[j, c]
+                    value += Ez[i, c] * Ez[j, c] * (scale[c] * scale[c] if scaled else 1.0)
                 value *= np.sqrt(ew[i] * ew[j])
             else:
                 value = H[i, j] - (damping if i == j else 0.0)
+                if scaled:
+                    value *= scale[i] * scale[j]
             M[i, j] = M[j, i] = value
     G, F = M[:k, :k], L[:k, :k]
     if not hqp_active_set.cholesky(G, F) > 0.0:  # G = F·Fᵀ

@@ -299,6 +299,8 @@ def test_fast_paths_give_the_solutions_of_the_rows() -> None:
         [[(RowsOnly(inner=task, name=task.name), w) for task, w in level.tasks] for level in fast.levels],
         limits=fast.limits,
         damping=[level.damping for level in fast.levels],
+        singular_damping=[level.singular_damping for level in fast.levels],
+        singular_threshold=[level.singular_threshold for level in fast.levels],
     )
     q = np.array([0.0, -0.6, 0.0, 1.2, 0.0, 0.6, 0.0])
     arm.update(q)

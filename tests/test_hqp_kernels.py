@@ -104,7 +104,8 @@ def test_the_singular_value_bound_is_a_lower_bound_within_a_factor_of_the_rank(
     smallest = np.linalg.svd(J, compute_uv=False)[min(m, r) - 1] ** 2
     damping = 1e-3
     H = J.T @ J + damping * np.eye(r)
-    bound = kernels._smallest_eigenvalue_bound(Ez, ew, r, damping, H, np.empty((9, 9)), np.empty((9, 9)))
+    scratch = np.empty((9, 9)), np.empty((9, 9))
+    bound = kernels._smallest_eigenvalue_bound(Ez, ew, r, damping, H, *scratch, False, np.ones(r))
     assert bound <= smallest * (1 + 1e-9) + 1e-15
     assert bound >= smallest / min(m, r) * (1 - 1e-9)
 
@@ -134,16 +135,39 @@ def test_singular_directions_are_damped_as_the_svd_says(sigma: float) -> None:
 SINGULAR = (1e-6, 2e-4, 0.02)  # damping λ², singular damping λ_s², threshold ε
 
 
-def damp(J: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """H and grad of a level with rows J (unit weights, Z = I, b = 0) after the singular damping."""
+def damp(J: np.ndarray, x: np.ndarray, scale: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """H and grad of a level with rows J (unit weights, Z = I, b = 0) after the singular damping (its
+    analysis with the columns weighted by ``scale``, if given)."""
     damping, strength, eps = SINGULAR
     r = J.shape[1]
     H, grad = J.T @ J + damping * np.eye(r), -J.T @ (J @ x) - damping * x
     scratch = [np.empty((r, r)), np.empty((r, r)), np.empty(r)]
+    weights = (scale is not None, np.ones(r) if scale is None else scale)
     kernels._damp_singular_directions(
-        J, np.ones(len(J)), x, np.eye(r), r, True, damping, (strength, eps), H, grad, *scratch
+        J, np.ones(len(J)), x, np.eye(r), r, True, damping, (strength, eps), H, grad, *scratch, *weights
     )
     return H, grad
+
+
+def test_a_joint_without_room_leaves_its_singular_direction_to_be_damped() -> None:
+    """Six joints nearly singular (σ = 1e-3) and a seventh that makes the rows well conditioned: unweighted,
+    nothing is damped; with the seventh's weight 0 (its box closed), the six joints' singular direction is
+    damped fully, as numpy's SVD of the six columns says, and the seventh not at all."""
+    rng = np.random.default_rng(5)
+    U, _ = np.linalg.qr(rng.normal(size=(6, 6)))
+    V, _ = np.linalg.qr(rng.normal(size=(6, 6)))
+    six = U @ np.diag([2.0, 1.7, 1.5, 0.9, 0.6, 1e-3]) @ V.T
+    J = np.insert(six, 5, 0.8 * U[:, 5] + 0.3 * rng.normal(size=6), axis=1)  # column 5: the seventh joint
+    assert np.linalg.svd(J, compute_uv=False).min() > SINGULAR[2]
+    bare = J.T @ J + SINGULAR[0] * np.eye(7)
+    np.testing.assert_allclose(damp(J, np.zeros(7))[0], bare, atol=1e-12)
+    scale = np.ones(7)
+    scale[5] = 0.0
+    extra = damp(J, np.zeros(7), scale)[0] - bare
+    _, strength, eps = SINGULAR
+    direction = np.insert(V[:, 5], 5, 0.0)
+    expected = strength * (1 - (1e-3 / eps) ** 2) ** 2 * np.outer(direction, direction)
+    np.testing.assert_allclose(extra, expected, atol=1e-9)
 
 
 def test_an_exactly_singular_direction_gets_the_full_damping() -> None:
