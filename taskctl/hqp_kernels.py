@@ -269,18 +269,17 @@ def solve_level(
         return SOLVED
     _project(E, Z, r, identity, Ez)
     ok = _normal_equations(E, b, ew, Ez, x, Z, r, identity, damping, H, grad)
+    stepped = False  # (dz holds the closed-form step of H, grad)
     if ok and singular[0] > 0.0 and E.shape[0]:
         level = (Ez[: E.shape[0]], ew, x, Z, r, identity, damping, singular, H, grad, L, Q, candidate)
         _damp_singular_directions(*level, False, dz)
-        # A step that the box cuts short: its joints count as much as it leaves them (dz: the weights).
-        if (
-            identity
-            and _cholesky_solve(H[:r, :r], L[:r, :r], grad[:r], dz[:r])
-            and _room_scales(x, lo, hi, dz)
-        ):
+        stepped = identity and _cholesky_solve(H[:r, :r], L[:r, :r], grad[:r], dz[:r])
+        if stepped and _cut_short(x, lo, hi, dz):  # (its joints count as much as the box leaves them)
+            _room_scales(x, lo, hi, dz)
             _normal_equations(E, b, ew, Ez, x, Z, r, identity, damping, H, grad)
             _damp_singular_directions(*level, True, dz)
-    if ok and closed_form:
+            stepped = False
+    if ok and closed_form and not stepped:
         ok = _cholesky_solve(H[:r, :r], L[:r, :r], grad[:r], dz[:r])
     if not (ok and closed_form):
         return NEEDS_QP
@@ -529,18 +528,28 @@ SMALL_STEP = 1e-3
 
 
 @njit(cache=True)
-def _room_scales(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, dz: np.ndarray) -> bool:
+def _room(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, dz: np.ndarray, i: int) -> float:
+    """How far [rad/s] the box lets joint i move from ``x`` on the side of the step ``dz``."""
+    return max(hi[i] - x[i] if dz[i] > 0.0 else x[i] - lo[i], 0.0)
+
+
+@njit(cache=True)
+def _cut_short(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, dz: np.ndarray) -> bool:
+    """True when the box cuts the step ``dz`` (Z the identity) from ``x`` short for some joint."""
+    for i in range(x.shape[0]):  # noqa: SIM110 - a loop compiles; any() of a generator does not
+        if _room(x, lo, hi, dz, i) < abs(dz[i]):
+            return True
+    return False
+
+
+@njit(cache=True)
+def _room_scales(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, dz: np.ndarray) -> None:
     """Replace the step ``dz`` (Z the identity) by each joint's weight in the singularity analysis: 1 when
     the box leaves the joint room for its step from ``x``, else the share it leaves,
-    ``(room + δ)/(|dz| + δ)`` (``room`` on the step's side, δ = :data:`SMALL_STEP`). True when some weight is
-    below 1."""
-    reduced = False
+    ``(room + δ)/(|dz| + δ)`` (δ = :data:`SMALL_STEP`)."""
     for i in range(x.shape[0]):
-        room = max(hi[i] - x[i] if dz[i] > 0.0 else x[i] - lo[i], 0.0)
-        step = abs(dz[i])
+        room, step = _room(x, lo, hi, dz, i), abs(dz[i])
         dz[i] = 1.0 if room >= step else (room + SMALL_STEP) / (step + SMALL_STEP)
-        reduced = reduced or dz[i] < 1.0
-    return reduced
 
 
 @njit(cache=True)

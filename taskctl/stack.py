@@ -25,6 +25,8 @@ class Level:
         singular_damping: weight λ_s² of extra damping along the directions where the level's weighted
             equality rows (in the higher levels' null space) are nearly singular: ``λ_s²·(1 − σ²/ε²)²`` along
             each right singular direction of singular value σ < ε, none elsewhere [(rad/s)⁻²] (0: off).
+            The HQP weights each joint by the share of its step the box leaves it, when the box cuts the
+            level's step short: a direction singular for the joints left free is damped too.
         singular_threshold: ε, the singular value below which that damping starts (units of the rows per
             rad/s; for a pose task m/rad and rad/rad).
     """
