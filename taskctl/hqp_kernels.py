@@ -368,8 +368,7 @@ def _fix(
         for i in range(C.shape[0]):
             j = _unit_column(C, i)
             if j >= 0:  # (the row is joint j's velocity: it narrows the box)
-                lo[j] = max(lo[j], min(lower[i], x[j]))
-                hi[j] = min(hi[j], max(upper[i], x[j]))
+                _narrow_joint(lo, hi, j, lower[i], upper[i], x[j])
                 continue
             value = 0.0
             for j in range(n):
@@ -420,8 +419,14 @@ def _joint_level(
 def _narrow_box(lo: np.ndarray, hi: np.ndarray, lower: np.ndarray, upper: np.ndarray, x: np.ndarray) -> None:
     """Narrow the box to joint-space rows ``[lower, upper]``, widened to contain ``x``."""
     for i in range(x.shape[0]):
-        lo[i] = max(lo[i], min(lower[i], x[i]))
-        hi[i] = min(hi[i], max(upper[i], x[i]))
+        _narrow_joint(lo, hi, i, lower[i], upper[i], x[i])
+
+
+@njit(cache=True)
+def _narrow_joint(lo: np.ndarray, hi: np.ndarray, j: int, lower: float, upper: float, x: float) -> None:
+    """Narrow joint j's box to ``[lower, upper]``, widened to contain ``x``."""
+    lo[j] = max(lo[j], min(lower, x))
+    hi[j] = min(hi[j], max(upper, x))
 
 
 @njit(cache=True)

@@ -205,11 +205,14 @@ class JointLimitTask(Constraint):
         """Fast path (see :meth:`Task.write_rows`): the bounds into ``out`` (A stays I)."""
         if out.lower.shape != (state.model.nq,):
             return False
-        self._interval = _Interval.of(state.model, self.margin, self._interval)
-        self._interval.band_into(state.q, self.fraction, state.dt, out.lower, out.upper)
+        self._safe_interval(state).band_into(state.q, self.fraction, state.dt, out.lower, out.upper)
         return True
 
     def _approach(self, state: State) -> np.ndarray:
         """The approach bounds ``[lower; upper]`` (2×n) of the safe interval at ``state.q`` [rad/s]."""
+        return self._safe_interval(state).approach(state.q, self.fraction, state.dt)
+
+    def _safe_interval(self, state: State) -> _Interval:
+        """The safe interval of the state's model (kept while the model and margin stay)."""
         self._interval = _Interval.of(state.model, self.margin, self._interval)
-        return self._interval.approach(state.q, self.fraction, state.dt)
+        return self._interval

@@ -148,15 +148,15 @@ class FrameTarget(PoseTask):
 
     def _error_into(self, model: RobotModel, out: np.ndarray) -> None:
         """:meth:`error` into ``out`` (6,)."""
-        current = model.data.oMf[model.frame_id(self.frame)]
-        pose_error_into(*self._target_arrays(), current.rotation, current.translation, out)
+        pose_error_into(*self._poses(model), out)
 
-    def _target_arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """The target's rotation (3×3) and translation (3,) [m]."""
+    def _poses(self, model: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(R_ref, p_ref, R, p)``: the target's and the frame's rotation (3×3) and translation (3,) [m]."""
         target = self.target
         if target is None:
             raise RuntimeError(f"{self.name}: no target set (call set_target or set_target_from_model)")
-        return target.rotation, target.translation
+        current = model.data.oMf[model.frame_id(self.frame)]
+        return target.rotation, target.translation, current.rotation, current.translation
 
     def _masked_rows(self, J: np.ndarray, desired: np.ndarray, error: np.ndarray) -> Rows:
         """Equality rows ``J·qdot = desired`` restricted to the mask, with error and feed-forward metadata."""
@@ -195,9 +195,8 @@ class FramePose(FrameTarget):
             return False  # (another model; or a 6-joint Jacobian that was the identity)
         rows = self._rows
         if rows is None:
-            current = state.model.data.oMf[state.model.frame_id(self.frame)]
-            pose = (*self._target_arrays(), current.rotation, current.translation)
-            _clik_rows(J, *pose, self.twist, self.accel, 0.5 * state.dt, self._gain, out.A, out.lower)
+            poses = self._poses(state.model)
+            _clik_rows(J, *poses, self.twist, self.accel, 0.5 * state.dt, self._gain, out.A, out.lower)
         else:
             np.take(J, rows, axis=0, out=out.A)
             np.take(self._desired(self.pose_error(state.model), state.dt), rows, out=out.lower)
