@@ -38,7 +38,7 @@ from taskctl import hqp_active_set
 from taskctl import hqp_kernels as kernels
 from taskctl.backends import Backend, make_backend
 from taskctl.hqp_rows import RowLayout
-from taskctl.solution import Solution, Solver, Status
+from taskctl.solution import LazyLevelReports, Solution, Solver, Status
 from taskctl.stack import Level, Stack
 from taskctl.task import Rows, State, Task, TaskError, check_rows, failure_reason, task_rows
 
@@ -142,7 +142,7 @@ class HQP(Solver):
             k, clamp = kernels.run(
                 layout.buffer, layout.weights, layout.table, work.settings, first, box_lo, box_hi,
                 self.closed_form, self.active_set, self.tolerance, self.rank_tolerance, work.floats,
-                work.ints, work.qps, work.qp_floats, work.qp_ints, times, qdot,
+                work.ints, work.qps, work.qp_floats, work.qp_ints, times, qdot, work.report,
             )  # fmt: skip
             if k < 0:
                 break
@@ -152,6 +152,9 @@ class HQP(Solver):
                 tried = ", ".join(b.name for b in self._backends[k])
                 notes.append(f"level {k}: backend(s) {tried} failed; the optimum of the levels above kept")
                 unsolved, clamp = k, kernels.finish(work.floats, work.ints, box_lo, box_hi, qdot)
+                tol = max(self.tolerance, kernels.ACTIVE_TOLERANCE)
+                rows = (layout.buffer, layout.weights, layout.table)
+                kernels.level_report(*rows, qdot, tol, work.ints, work.report)
                 times[k + 1 :] = 0.0
                 break
             if used:
@@ -164,7 +167,7 @@ class HQP(Solver):
         if not clamp <= _BOX_SLACK:
             message = "no finite solution within the hard limits"
             return Solution.failed(n, self.name, message, _elapsed_us(start))
-        reports = layout.reports(qdot, max(self.tolerance, 1e-7), times.tolist(), unsolved)
+        reports = LazyLevelReports(_Reported(work.report.tolist()), times.tolist(), unsolved)
         return Solution(qdot, Status.OK, self.name, reports, _elapsed_us(start), "; ".join(notes))
 
     def _qp_level(self, layout: RowLayout, work: _CascadeBuffers, k: int, fix: bool) -> str | None:
@@ -249,6 +252,9 @@ class _CascadeBuffers:
         ).reshape(len(levels), kernels.SETTINGS)
         self.times = np.zeros(len(levels))
         """Each level's time of the last solve [µs]."""
+        self.report = np.zeros((len(levels), 3))
+        """Each level's residual, slack and active rows at the last solve's qdot (see
+        :func:`~taskctl.hqp_kernels.level_report`)."""
         self.qps = np.zeros((len(table), kernels.qp_size(layout.n, layout.n_in, most_in)))
         """One QP buffer per level (a backend may keep what it was given until its next call)."""
         floats, ints = hqp_active_set.workspace_size(layout.n + most_in)
@@ -276,6 +282,18 @@ class _CascadeBuffers:
         if kept is None or kept[0] != (nv, nc):
             kept = self._problems[k] = ((nv, nc), kernels.qp_views(self.qps[k], nv, nc, self.ints))
         return kept[1]
+
+
+class _Reported:
+    """The numbers behind one solve's level reports, as the cascade computed them (a copy)."""
+
+    def __init__(self, values: list[list[float]]) -> None:
+        self._values = values
+
+    def of(self, level: int) -> tuple[float, float, int]:
+        """``(residual, slack, active)`` of a level."""
+        residual, slack, active = self._values[level]
+        return residual, slack, int(active)
 
 
 def _elapsed_us(start: float) -> float:

@@ -136,14 +136,16 @@ def run(
     qp_wi: np.ndarray,
     times: np.ndarray,
     qdot: np.ndarray,
+    report: np.ndarray,
 ) -> tuple:
     """Run the cascade from level ``first`` (from the box when 0): each level by its closed-form step, and
     fixed; a level whose step is not optimal by its QP (in ``qps[k]``, see :func:`qp_problem`) solved by the
     compiled active-set method (:mod:`taskctl.hqp_active_set`) if ``active_set``, until one that method
     declines. Returns ``(k, 0.0)`` for that level k (its normal equations left in the workspace, see
     :func:`solve_level`); once every level is solved, ``(DONE, clamp)`` with ``qdot`` = x clamped into the
-    box and the largest clamp [rad/s] (inf when x is not finite); ``(BAD_BOX, 0.0)`` for a box with a NaN
-    bound or crossed bounds. ``times[k]`` gets each level's time [µs] (NaN without a clock); ``qp_ws`` and
+    box and the largest clamp [rad/s] (inf when x is not finite), and ``report`` = every level's
+    :func:`level_report` at ``qdot``; ``(BAD_BOX, 0.0)`` for a box with a NaN bound or crossed bounds.
+    ``times[k]`` gets each level's time [µs] (NaN without a clock); ``qp_ws`` and
     ``qp_wi`` are the active-set method's scratch (``hqp_active_set.workspace_size`` of the most QP
     variables, and as many floats more for its solution)."""
     v = views(ws, wi)  # (once: the views of the workspace cost about as much as a level's closed form)
@@ -167,7 +169,9 @@ def run(
                 return k, 0.0
             wi[ACTIVE_SET_LEVELS] += 1
         times[k] = _now_us(wi) - start
-    return DONE, _clamp(v[0], box_lo, box_hi, qdot)
+    clamp = _clamp(v[0], box_lo, box_hi, qdot)
+    level_report(rows, weights, table, qdot, max(tol, ACTIVE_TOLERANCE), wi, report)
+    return DONE, clamp
 
 
 @njit(cache=True)
@@ -217,6 +221,42 @@ def _begin(v: tuple, wi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray) -> 
 def finish(ws: np.ndarray, wi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, out: np.ndarray) -> float:
     """``out`` = ``x`` clamped into the box; returns the largest clamp [rad/s] (inf when x is not finite)."""
     return _clamp(views(ws, wi)[0], box_lo, box_hi, out)
+
+
+#: The least distance [row units] to a bound within which :func:`level_report` counts an inequality row as
+#: active (the cascade's own tolerance when larger).
+ACTIVE_TOLERANCE = 1e-7
+
+
+@njit(cache=True)
+def level_report(
+    rows: np.ndarray,
+    weights: np.ndarray,
+    table: np.ndarray,
+    qdot: np.ndarray,
+    tol: float,
+    wi: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Every level's report at ``qdot`` into ``out`` (a row per level): the weighted squared slack of its
+    rows (each row's distance to its value or bounds), the largest slack (0 when every row holds) and the
+    number of inequality rows within ``tol`` of a bound."""
+    for k in range(table.shape[0]):
+        E, b, ew, C, lower, upper, cw = level_rows(rows, weights, table, k, wi)
+        residual, slack, active = 0.0, 0.0, 0
+        for i in range(E.shape[0]):
+            error = _row_dot(E, i, qdot) - b[i]
+            residual += ew[i] * error * error
+            slack = max(slack, abs(error))
+        for i in range(C.shape[0]):
+            value = _row_dot(C, i, qdot)
+            outside = max(lower[i] - value, value - upper[i])  # ≤ 0 where the row holds
+            if outside >= -tol:
+                active += 1
+            if outside > 0.0:
+                residual += cw[i] * outside * outside
+                slack = max(slack, outside)
+        out[k, 0], out[k, 1], out[k, 2] = residual, slack, active
 
 
 @njit(cache=True)

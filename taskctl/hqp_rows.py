@@ -21,7 +21,6 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from taskctl.solution import LazyLevelReports
 from taskctl.stack import Level
 from taskctl.task import Rows, State, TaskError, fast_path_rows
 
@@ -201,7 +200,7 @@ class RowLayout:
         n_in = sum(r.m for level_rows in rows for r in level_rows) - n_eq
         self.n = n
         self.n_eq, self.n_in = n_eq, n_in
-        # Every row lives in one buffer (copied once for the reports); E, b and C lead, so that one sum checks
+        # Every row lives in one buffer (the cascade's input); E, b and C lead, so that one sum checks
         # that all of them are finite.
         self.buffer = np.zeros(n_eq * (n + 1) + n_in * (n + 2))
         self._numbers = self.buffer[: n_eq * (n + 1) + n_in * n]
@@ -211,17 +210,13 @@ class RowLayout:
         self.slots: list[list[_Slot]] = []
         self.levels: list[LevelRows] = []
         e = c = 0
-        eq_starts: list[tuple[int, int]] = []
-        in_starts: list[tuple[int, int]] = []
         ranges: list[int] = []
-        for k, (level, level_rows, level_counts) in enumerate(zip(levels, rows, counts, strict=True)):
+        for level, level_rows, level_counts in zip(levels, rows, counts, strict=True):
             slots = []
             for (task, weight), task_rows, m_eq in zip(level.tasks, level_rows, level_counts, strict=True):
                 slots.append(self._slot(task, weight, task_rows, m_eq, e, c))
                 e, c = e + slots[-1].m_eq, c + slots[-1].m_in
             e0, c0 = e - sum(s.m_eq for s in slots), c - sum(s.m_in for s in slots)
-            eq_starts += [(k, e0)] if e > e0 else []
-            in_starts += [(k, c0)] if c > c0 else []
             self.slots.append(slots)
             self.levels.append(LevelRows(self, slice(e0, e), slice(c0, c)))
             ranges += [e0, e, c0, c]
@@ -229,10 +224,6 @@ class RowLayout:
         self._flat = [slot for slots in self.slots for slot in slots]
         self.table = np.array(ranges, dtype=np.int64).reshape(len(self.levels), 4)
         """Each level's rows: ``e0, e1, c0, c1`` (equality rows e0:e1, inequality rows c0:c1)."""
-        self._eq_levels, self._eq_starts = _unzip(eq_starts)
-        self._in_levels, self._in_starts = _unzip(in_starts)
-        self._eq_sums = _level_sums(self.e_weight, self._eq_starts)
-        self._in_sums = _level_sums(self.c_weight, self._in_starts)
 
     def _slot(self, task: object, weight: float, rows: Rows, m_eq: int, e: int, c: int) -> _Slot:
         """The slot of a task whose rows start at equality row ``e`` and inequality row ``c``."""
@@ -305,59 +296,6 @@ class RowLayout:
         C, bounds = buffer[e_end:c_end].reshape(n_in, n), buffer[c_end:].reshape(2, n_in)
         return E, b, C, bounds[0], bounds[1]
 
-    def reports(
-        self, qdot: np.ndarray, tol: float, times: list[float], failed_from: int | None = None
-    ) -> LazyLevelReports:
-        """Per level at ``qdot``: the weighted squared residual (the slack of each row), the largest slack and
-        the number of inequality rows within ``tol`` of a bound, evaluated at the first access to any of them
-        (from copies of this tick's rows); levels from ``failed_from`` on are reported failed."""
-        return LazyLevelReports(_ReportValues(self, self.buffer.copy(), qdot.copy(), tol), times, failed_from)
-
-    def evaluate(self, buffer: np.ndarray, qdot: np.ndarray, tol: float) -> list[tuple[float, float, int]]:
-        """``(residual, slack, active)`` of every level (see :meth:`reports`) for rows in a buffer like this
-        layout's, all levels at once."""
-        E, b, C, lower, upper = self._views(buffer)
-        count = len(self.levels)
-        residual, slack, active = [0.0] * count, [0.0] * count, [0] * count
-        if self._eq_levels:
-            eq = E.dot(qdot)
-            eq -= b
-            squares = self._eq_sums.dot(eq * eq).tolist()
-            worst = np.maximum.reduceat(np.abs(eq), self._eq_starts).tolist()
-            for k, value, largest in zip(self._eq_levels, squares, worst, strict=True):
-                residual[k], slack[k] = value, largest
-        if self._in_levels:
-            Cx = C.dot(qdot)
-            outside = np.maximum(lower - Cx, Cx - upper)  # ≤ 0 where the row holds
-            starts = self._in_starts
-            at_bound = np.add.reduceat(outside >= -tol, starts).tolist()
-            worst = np.maximum.reduceat(outside, starts).tolist()
-            if max(worst) > 0.0:
-                excess = np.maximum(outside, 0.0)
-                squares = self._in_sums.dot(excess * excess).tolist()
-            else:
-                squares = [0.0] * len(starts)
-            for k, value, largest, n_active in zip(self._in_levels, squares, worst, at_bound, strict=True):
-                residual[k] += value
-                slack[k] = max(slack[k], largest)
-                active[k] = n_active
-        return list(zip(residual, slack, active, strict=True))
-
-
-class _ReportValues:
-    """The numbers behind one solve's level reports, evaluated once, at the first access (from copies of the
-    rows and of qdot: the layout's buffers change at the next tick)."""
-
-    def __init__(self, layout: RowLayout, buffer: np.ndarray, qdot: np.ndarray, tol: float) -> None:
-        self._layout, self._inputs = layout, (buffer, qdot, tol)
-        self._values: list[tuple[float, float, int]] | None = None
-
-    def of(self, level: int) -> tuple[float, float, int]:
-        """``(residual, slack, active)`` of a level."""
-        if self._values is None:
-            self._values = self._layout.evaluate(*self._inputs)
-        return self._values[level]
-
 
 @njit(cache=True)
 def _finite_and_ordered(numbers: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
@@ -379,20 +317,6 @@ def _all_equal(rows: Rows) -> bool:
 def _equality_count(rows: Rows) -> int:
     """Number of equality rows of a task's rows."""
     return rows.m if rows.lower is rows.upper else int((rows.lower == rows.upper).sum())
-
-
-def _level_sums(weights: np.ndarray, starts: list[int]) -> np.ndarray:
-    """The matrix whose product with a vector of row values is each level's weighted sum of them: row j holds
-    the weights of the rows from ``starts[j]`` to the next start."""
-    sums = np.zeros((len(starts), weights.shape[0]))
-    ends = [*starts[1:], weights.shape[0]][: len(starts)]
-    for j, (first, end) in enumerate(zip(starts, ends, strict=True)):
-        sums[j, first:end] = weights[first:end]
-    return sums
-
-
-def _unzip(pairs: list[tuple[int, int]]) -> tuple[list[int], list[int]]:
-    return [k for k, _ in pairs], [start for _, start in pairs]
 
 
 def _check_shapes(name: str, rows: Rows, n: int) -> None:

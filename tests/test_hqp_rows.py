@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from taskctl import Rows, Stack, Task
+from taskctl import hqp_kernels as kernels
 from taskctl.hqp_rows import RowLayout
 from taskctl.stack import Level
 
@@ -143,7 +144,7 @@ def test_wrong_shapes_name_the_task() -> None:
         RowLayout(Stack([[bad]]).levels, [[bad.rows(None)]], 2)
 
 
-def test_reports_match_a_direct_computation() -> None:
+def test_level_reports_match_a_direct_computation() -> None:
     rng = np.random.default_rng(7)
     tasks = []
     for k in range(5):
@@ -157,8 +158,11 @@ def test_reports_match_a_direct_computation() -> None:
     stack = Stack([[(tasks[0], 2.0), tasks[1]], [tasks[2]], [tasks[3], (tasks[4], 0.5)]])
     layout = fresh(stack, 4)
     qdot = rng.normal(size=4)
-    reports = layout.reports(qdot, 1e-7, [1.0, 2.0, 3.0])
-    for level, report in zip(stack.levels, reports, strict=True):
+    ints = np.zeros(kernels.INT_SIZE, dtype=np.int64)
+    ints[: kernels.LEVEL_EQUALITY] = 4, layout.n_eq, layout.n_in
+    report = np.full((3, 3), np.nan)
+    kernels.level_report(layout.buffer, layout.weights, layout.table, qdot, 1e-7, ints, report)
+    for level, (got_residual, got_slack, got_active) in zip(stack.levels, report, strict=True):
         residual, slack, active = 0.0, 0.0, 0
         for task, weight in level.tasks:
             r = task.rows(None)
@@ -168,10 +172,9 @@ def test_reports_match_a_direct_computation() -> None:
             slack = max(slack, float(excess.max()))
             ineq = r.lower != r.upper
             active += int((np.maximum(r.lower - Ax, Ax - r.upper)[ineq] >= -1e-7).sum())
-        assert report.residual == pytest.approx(residual, rel=1e-12)
-        assert report.slack == pytest.approx(slack, rel=1e-12)
-        assert report.active == active
-    assert [r.time_us for r in reports] == [1.0, 2.0, 3.0]
+        assert got_residual == pytest.approx(residual, rel=1e-12)
+        assert got_slack == pytest.approx(slack, rel=1e-12)
+        assert got_active == active
 
 
 def test_update_writes_through_fast_paths_and_copies_the_other_rows() -> None:
