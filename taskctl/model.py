@@ -66,6 +66,7 @@ class RobotModel:
         if np.any(self.v_max <= 0):
             raise ValueError("v_max must be positive for every joint")
         self._frame_ids: dict[str, int] = {}
+        self._placements: dict[str, tuple[pin.SE3, np.ndarray, np.ndarray]] = {}
         self.end_effectors: tuple[str, ...] = tuple(end_effectors)
         self.collision_model = collision_model
         if collision_model is not None:
@@ -186,6 +187,17 @@ class RobotModel:
     def frame_pose(self, name: str) -> pin.SE3:
         """Pose of frame ``name`` in the base frame at the last ``update`` (a copy)."""
         return pin.SE3(self.data.oMf[self.frame_id(name)])
+
+    def frame_placement(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """Rotation (3×3) and translation (3,) [m] of frame ``name`` in the base frame at the last ``update``:
+        read-only views on the model's data (they follow every update; copy them to keep a pose)."""
+        placement = self._placements.get(name)
+        if placement is None:  # (the views hold no reference: the SE3 kept beside them keeps their memory)
+            pose = self.data.oMf[self.frame_id(name)]
+            placement = self._placements[name] = (pose, pose.rotation, pose.translation)
+            for view in placement[1:]:
+                view.flags.writeable = False
+        return placement[1], placement[2]
 
     def frame_jacobian(self, name: str) -> np.ndarray:
         """6×n Jacobian of frame ``name``, ``[linear; angular]``, LOCAL_WORLD_ALIGNED, at the last update."""

@@ -95,6 +95,7 @@ class FrameTarget(PoseTask):
         if not self.name:
             self.name = f"{type(self).__name__}[{self.frame}]"
         self._rows = _mask_indices(self.mask)
+        self._target_views: tuple[pin.SE3 | None, ...] = (None,)
 
     @property
     def full_pose(self) -> bool:
@@ -155,8 +156,10 @@ class FrameTarget(PoseTask):
         target = self.target
         if target is None:
             raise RuntimeError(f"{self.name}: no target set (call set_target or set_target_from_model)")
-        current = model.data.oMf[model.frame_id(self.frame)]
-        return target.rotation, target.translation, current.rotation, current.translation
+        if self._target_views[0] is not target:  # (views on the SE3 kept beside them, see frame_placement)
+            self._target_views = (target, target.rotation, target.translation)
+        _, R_ref, p_ref = self._target_views
+        return R_ref, p_ref, *model.frame_placement(self.frame)
 
     def _masked_rows(self, J: np.ndarray, desired: np.ndarray, error: np.ndarray) -> Rows:
         """Equality rows ``J·qdot = desired`` restricted to the mask, with error and feed-forward metadata."""

@@ -55,6 +55,20 @@ def test_frame_pose_is_a_copy_of_the_last_update(robot: RobotModel) -> None:
     np.testing.assert_allclose(pose.translation, [0.908972, 1.103976, 0.320976], atol=1e-6)
 
 
+def test_frame_placement_views_follow_every_update(robot: RobotModel) -> None:
+    robot.update(robot.neutral())
+    R, p = robot.frame_placement("left_gripper")
+    assert not (R.flags.writeable or p.flags.writeable)
+    assert robot.frame_placement("left_gripper")[0] is R  # (the same views at every call)
+    q = robot.neutral() + 0.3
+    robot.update(q)
+    pose = robot.frame_pose("left_gripper")
+    np.testing.assert_array_equal(R, pose.rotation)
+    np.testing.assert_array_equal(p, pose.translation)
+    with pytest.raises(KeyError, match="unknown frame"):
+        robot.frame_placement("no_such_frame")
+
+
 @settings(max_examples=40, deadline=None)
 @given(q=arrays(np.float64, 7, elements=st.floats(-1.5, 1.5)), direction=unit_vectors)
 def test_frame_jacobian_is_the_derivative_of_the_pose(q: np.ndarray, direction: np.ndarray) -> None:

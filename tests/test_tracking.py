@@ -122,6 +122,23 @@ def test_set_target_from_model_holds_the_pose() -> None:
     np.testing.assert_allclose(task.rows(state()).lower, 0.0, atol=1e-12)
 
 
+def test_the_error_follows_a_new_target_and_the_model_s_updates() -> None:
+    task = FramePose(FRAME)
+    task.set_target(offset_target(np.array([0.02, 0.0, 0.0]), np.zeros(3)))
+    np.testing.assert_allclose(task.error(state().model), [0.02, 0, 0, 0, 0, 0], atol=1e-12)
+    task.set_target(offset_target(np.array([0.0, -0.01, 0.0]), np.zeros(3)))
+    np.testing.assert_allclose(task.error(state().model), [0, -0.01, 0, 0, 0, 0], atol=1e-12)
+    task.target = offset_target(np.zeros(3), np.array([0.0, 0.0, 0.03]))  # (assigned, not set)
+    np.testing.assert_allclose(task.error(state().model), [0, 0, 0, 0, 0, 0.03], atol=1e-12)
+    moved = Q + 0.1
+    ARM.update(moved)
+    pose, target = ARM.frame_pose(FRAME), task.target
+    expected = np.concatenate(
+        [target.translation - pose.translation, pin.log3(target.rotation @ pose.rotation.T)]
+    )
+    np.testing.assert_allclose(task.error(state(moved).model), expected, atol=1e-12)
+
+
 def test_second_order_rows_follow_the_discretised_law() -> None:
     kp, kv, dt = 100.0, 20.0, 0.01
     task = FramePoseSecondOrder(FRAME, kp=kp, kv=kv)
