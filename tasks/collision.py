@@ -57,7 +57,9 @@ class SelfCollisionAvoidance(Constraint):
     is not changed by this.
 
     A broad phase skips pairs whose bounding spheres (of each shape's local AABB) are ``d_i`` or more apart;
-    the others go to coal's exact distance (negative: penetration depth). A non-finite distance or witness
+    the others go to coal's exact distance (negative: penetration depth), unless the joints have moved too
+    little since coal last measured the pair for it to be within ``d_i`` now (revolute joints: see
+    ``_SeenDistances``; the rows are the same either way). A non-finite distance or witness
     point is a ``ValueError`` from :meth:`rows`, i.e. a failed solve.
 
     Args:
@@ -93,6 +95,7 @@ class SelfCollisionAvoidance(Constraint):
     _geometry: pin.GeometryModel = field(init=False, repr=False)
     _data: pin.GeometryData = field(init=False, repr=False)
     _broad: _BroadPhase = field(init=False, repr=False)
+    _seen: _SeenDistances | None = field(init=False, repr=False)
     _no_rows: Rows = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -126,6 +129,7 @@ class SelfCollisionAvoidance(Constraint):
                 request.enable_cached_gjk_guess = False  # rows: a pure function of the state
         laid_out = np.array([(p.first, p.second) for p in self._geometry.collisionPairs])
         self._broad = _BroadPhase(self.model.model, self._geometry, laid_out)
+        self._seen = _SeenDistances.of(self.model.model, self._geometry, laid_out)
         empty, n = frozen(np.empty(0)), self.model.nq
         self._no_rows = Rows(frozen(np.empty((0, n))), empty, frozen(np.empty(0)), empty, empty)
         """The rows when no pair is near (read-only)."""
@@ -188,6 +192,9 @@ class SelfCollisionAvoidance(Constraint):
             candidates = self._broad.candidates(q, model.data, below)
         except ValueError as exc:
             raise ValueError(f"{self.name}: {exc}") from None
+        seen = self._seen
+        if seen is not None:
+            candidates = seen.unsettled(candidates, q, below)
         if candidates.size == 0:
             return candidates, np.empty((0, 10))
         geometry, data = self._geometry, self._data
@@ -195,6 +202,8 @@ class SelfCollisionAvoidance(Constraint):
         pairs, distances, normals, on_a, on_b = [], [], [], [], []
         for pair in candidates.tolist():
             result = pin.computeDistance(geometry, data, pair)
+            if seen is not None:
+                seen.record(pair, q, result.min_distance)
             if result.min_distance >= below:  # (a candidate of the broad phase only; NaN is kept)
                 continue
             pairs.append(pair)
@@ -267,6 +276,76 @@ class _BroadPhase:
         if count < 0:
             raise ValueError("non-finite geometry placements or sizes")
         return found[:count].copy()
+
+
+class _SeenDistances:
+    """Each pair's last distance from coal and the configuration it was measured at, to skip the pairs that
+    cannot have come within the asked distance since (conservative advancement).
+
+    Between two configurations of revolute joints, a point moves at most ``Σ_c |Δq_c|·ρ_c`` [m], with ρ_c a
+    bound on its distance from joint c's axis in any configuration: the lengths of the joint offsets from c
+    to the point's joint plus the distance of its geometry's bounding sphere from that joint (so ``reach``,
+    per pair and joint, is the sum of both geometries' ρ). A pair last measured at ``d`` is still at least
+    ``d − moved − MARGIN`` apart.
+    """
+
+    MARGIN = 1e-4
+    """Allowance [m] for coal's distance error (its GJK tolerance is 1e-6 by default)."""
+
+    def __init__(self, reach: np.ndarray) -> None:
+        self.reach = reach
+        self.q = np.zeros(reach.shape)
+        """Per pair, the configuration of its last measured distance [rad]."""
+        self.distance = np.full(reach.shape[0], -np.inf)
+        """Per pair, its last measured distance [m] (−inf: never measured)."""
+
+    @classmethod
+    def of(cls, model: pin.Model, geometry: pin.GeometryModel, pairs: np.ndarray) -> _SeenDistances | None:
+        """The record of ``pairs`` (indices of geometry objects), or None when a joint is not revolute."""
+        if _RevoluteChain.of(model, np.arange(1, model.njoints)) is None:
+            return None
+        rho = np.zeros((len(geometry.geometryObjects), model.nv))
+        for g, obj in enumerate(geometry.geometryObjects):
+            aabb = obj.geometry.aabb_local  # (computed by the broad phase)
+            lo, hi = np.asarray(aabb.min_, dtype=float), np.asarray(aabb.max_, dtype=float)
+            extent = np.linalg.norm(obj.placement.act(0.5 * (lo + hi))) + 0.5 * np.linalg.norm(hi - lo)
+            chain = model.supports[obj.parentJoint].tolist()[1:]  # (the moving joints, base first)
+            offsets = [np.linalg.norm(model.jointPlacements[j].translation) for j in chain]
+            for i, joint in enumerate(chain):
+                rho[g, model.joints[joint].idx_v] = sum(offsets[i + 1 :]) + extent
+        return cls(rho[pairs[:, 0]] + rho[pairs[:, 1]])
+
+    def unsettled(self, candidates: np.ndarray, q: np.ndarray, below: float) -> np.ndarray:
+        """The ``candidates`` (pair indices) that may be closer than ``below`` [m] at ``q`` (in order)."""
+        count = _unsettled(candidates, q, self.q, self.distance, self.reach, below - self.MARGIN)
+        return candidates[:count]
+
+    def record(self, pair: int, q: np.ndarray, distance: float) -> None:
+        """Remember a pair's distance [m] measured at ``q`` [rad]."""
+        self.q[pair] = q
+        self.distance[pair] = distance
+
+
+@njit(cache=True)
+def _unsettled(
+    candidates: np.ndarray,
+    q: np.ndarray,
+    seen_q: np.ndarray,
+    seen: np.ndarray,
+    reach: np.ndarray,
+    below: float,
+) -> int:
+    """Keeps at the front of ``candidates`` those whose last distance, less how far their points may have
+    moved since, is not ``below`` or more (NaN: kept); returns their count."""
+    count = 0
+    for k in candidates:
+        moved = 0.0
+        for c in range(q.shape[0]):
+            moved += abs(q[c] - seen_q[k, c]) * reach[k, c]
+        if not seen[k] - moved >= below:
+            candidates[count] = k
+            count += 1
+    return count
 
 
 class _RevoluteChain(NamedTuple):

@@ -454,3 +454,54 @@ def test_the_broad_phase_falls_back_to_pinocchio_for_other_joints() -> None:
     assert (
         task.rows(state(slider, np.array([0.32]))).m == 1 and task.rows(state(slider, np.array([0.0]))).m == 0
     )
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**31), st.floats(0.0, 0.3), st.integers(1, 4))
+def test_skipping_pairs_that_stayed_far_changes_no_row(seed: int, step: float, moves: int) -> None:
+    """Rows after a few random moves are exactly those of a task that measures every candidate anew, and no
+    pair comes closer than its last distance less its bound on how far its points moved."""
+    model = BOTH
+    rng = np.random.default_rng(seed)
+    remembering, measuring = SelfCollisionAvoidance(model), SelfCollisionAvoidance(model)
+    measuring._seen = None
+    seen = remembering._seen
+    q = random_q(model, seed)
+    _, before = measuring.distances(state(model, q))  # (every pair, nearest first)
+    order_before = measuring.nearest(state(model, q), np.inf)[0]
+    for _ in range(moves):
+        q_next = np.clip(q + step * rng.uniform(-1.0, 1.0, model.nq), model.q_min, model.q_max)
+        a, b = remembering.rows(state(model, q_next)), measuring.rows(state(model, q_next))
+        np.testing.assert_array_equal(a.A, b.A)
+        np.testing.assert_array_equal(a.lower, b.lower)
+        pairs, after = measuring.nearest(state(model, q_next), np.inf)[:2]
+        moved = seen.reach @ np.abs(q_next - q)
+        last = np.empty_like(before)
+        last[order_before] = before
+        now = np.empty_like(after)
+        now[pairs] = after
+        assert np.all(now >= last - moved - 1e-6)
+        q, before, order_before = q_next, after, pairs
+
+
+def test_a_pair_that_cannot_have_come_near_is_not_measured_again(monkeypatch: pytest.MonkeyPatch) -> None:
+    """At the bench's start pose the broad phase keeps a torso-shoulder pair 69 mm apart (d_i = 50 mm): after
+    a small move coal is not asked again; after a large one it is."""
+    model = baxter.load("left")
+    task = SelfCollisionAvoidance(model)
+    q = np.array([0.0, -0.6, 0.0, 1.2, 0.0, 0.6, 0.0])
+    assert task._broad.candidates(model.update(q), model.data, task.influence_distance).size == 1
+    calls = []
+    measure = pin.computeDistance
+
+    def counted(*args):
+        calls.append(args[2])
+        return measure(*args)
+
+    monkeypatch.setattr(pin, "computeDistance", counted)
+    assert task.rows(state(model, q)).m == 0 and calls == [6]
+    small = q + np.array([0.01, -0.01, 0.0, 0.0, 0.0, 0.0, 0.0])  # (its points may have moved 5 mm)
+    assert task.rows(state(model, small)).m == 0 and calls == [6]
+    large = q + np.array([-0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # (its points may have moved 77 mm)
+    task.rows(state(model, large))
+    assert calls == [6, 6]
