@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -143,24 +144,14 @@ class Stack:
         """Intersection of all hard limits' bounds on qdot [rad/s] (±inf where nothing bounds a joint).
 
         Raises:
-            TaskError: naming the joints, when the limits' bounds are NaN, of the wrong shape, or cross (no
-                velocity satisfies them all: e.g. a velocity limit scaled below the rate that a position limit
-                demands to bring a joint back in).
+            TaskError: naming the limit, when its bounds are of the wrong shape; naming the joints, when the
+                limits' bounds are NaN or cross (no velocity satisfies them all: e.g. a velocity limit scaled
+                below the rate that a position limit demands to bring a joint back in).
         """
-        if not self.limits:
-            n = state.model.nq
-            return np.full(n, -np.inf), np.full(n, np.inf)
-        lower, upper = self.limits[0].bounds(state)
-        for limit in self.limits[1:]:
-            lo, hi = limit.bounds(state)
-            lower, upper = np.maximum(lower, lo), np.minimum(upper, hi)
-        if len(self.limits) == 1:
-            lower, upper = np.array(lower, dtype=float), np.array(upper, dtype=float)  # (not the limit's own)
-        n = state.model.nq
-        if lower.shape != (n,) or upper.shape != (n,):
-            raise TaskError(
-                f"the hard limits gave bounds of shapes {lower.shape}, {upper.shape} for {n} joints"
-            )
+        lower, upper = _open_box(state.model.nq)
+        lower, upper = lower.copy(), upper.copy()
+        for limit in self.limits:
+            limit.narrow(state, lower, upper)
         if not _ordered(lower, upper):  # (False for a NaN bound)
             bad = np.flatnonzero(~(lower <= upper)).tolist()
             limits = ", ".join(limit.name for limit in self.limits)
@@ -175,6 +166,14 @@ class Stack:
     def __repr__(self) -> str:
         levels = "; ".join(", ".join(f"{t.name}×{w:g}" for t, w in lvl.tasks) for lvl in self.levels)
         return f"Stack(limits={[lim.name for lim in self.limits]}, levels=[{levels}])"
+
+
+@lru_cache(maxsize=8)
+def _open_box(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The box of no limit for n joints, ``(−inf, +inf)`` [rad/s], read-only."""
+    lower, upper = np.full(n, -np.inf), np.full(n, np.inf)
+    lower.flags.writeable = upper.flags.writeable = False
+    return lower, upper
 
 
 @njit(cache=True)

@@ -326,3 +326,18 @@ class Limit(ABC):
     @abstractmethod
     def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """``(lower, upper)`` on qdot at this tick, each of shape (n,)."""
+
+    def narrow(self, state: State, lower: np.ndarray, upper: np.ndarray) -> None:
+        """Narrow the box ``[lower, upper]`` (float arrays of shape (n,)) in place to this tick's
+        :meth:`bounds` (a NaN bound makes the box's NaN). A limit may override it to skip building its
+        arrays, with the same result.
+
+        Raises:
+            TaskError: naming the limit, when its bounds are not of shape (n,).
+        """
+        lo, hi = self.bounds(state)
+        n = lower.shape[0]
+        if np.shape(lo) != (n,) or np.shape(hi) != (n,):
+            raise TaskError(f"{self.name}: bounds of shapes {np.shape(lo)}, {np.shape(hi)} for {n} joints")
+        np.maximum(lower, lo, out=lower)
+        np.minimum(upper, hi, out=upper)

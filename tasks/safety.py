@@ -53,6 +53,36 @@ def _band_bounds(
 
 
 @njit(cache=True)
+def _narrow_to_approach(
+    q: np.ndarray, interval: np.ndarray, rate: float, v_max: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> None:
+    """``lower``, ``upper`` intersected in place with the approach bounds of ``interval`` [rad/s]."""
+    for i in range(q.shape[0]):
+        lower[i] = _larger(lower[i], _approach_rate(rate * (interval[0, i] - q[i]), v_max[i]))
+        upper[i] = _smaller(upper[i], _approach_rate(rate * (interval[1, i] - q[i]), v_max[i]))
+
+
+@njit(cache=True)
+def _intersect(lo: np.ndarray, hi: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
+    """``lower``, ``upper`` intersected in place with ``[lo, hi]``."""
+    for i in range(lower.shape[0]):
+        lower[i] = _larger(lower[i], lo[i])
+        upper[i] = _smaller(upper[i], hi[i])
+
+
+@njit(cache=True)
+def _larger(a: float, b: float) -> float:
+    """``numpy.maximum`` of two floats (NaN when either is)."""
+    return a if a >= b or a != a else b
+
+
+@njit(cache=True)
+def _smaller(a: float, b: float) -> float:
+    """``numpy.minimum`` of two floats (NaN when either is)."""
+    return a if a <= b or a != a else b
+
+
+@njit(cache=True)
 def _approach_rate(value: float, v_max: float) -> float:
     """``value`` clipped to ``[−v_max, v_max]`` (by comparisons, so that NaN stays NaN)."""
     if value < -v_max:
@@ -91,6 +121,10 @@ class _Interval:
         """:func:`approach_bounds` of this interval at ``q``: rows ``[lower; upper]`` (2×n) [rad/s]."""
         return _approach(q, self.bounds, fraction / dt, self.source[2])
 
+    def narrow(self, q: np.ndarray, fraction: float, dt: float, lower: np.ndarray, upper: np.ndarray) -> None:
+        """``lower``, ``upper`` (n,) intersected in place with :meth:`approach`'s bounds [rad/s]."""
+        _narrow_to_approach(q, self.bounds, fraction / dt, self.source[2], lower, upper)
+
     def band_into(
         self, q: np.ndarray, fraction: float, dt: float, lower: np.ndarray, upper: np.ndarray
     ) -> None:
@@ -123,9 +157,17 @@ class JointPositionLimits(Limit):
 
     def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """Bounds on qdot [rad/s], within ``±v_max``."""
-        self._interval = _Interval.of(state.model, 0.0, self._interval)
-        bounds = self._interval.approach(state.q, self.fraction, state.dt)
+        bounds = self._limits(state).approach(state.q, self.fraction, state.dt)
         return bounds[0], bounds[1]
+
+    def narrow(self, state: State, lower: np.ndarray, upper: np.ndarray) -> None:
+        """:meth:`bounds` intersected into ``lower``, ``upper`` (n,) in place, in one compiled pass."""
+        self._limits(state).narrow(state.q, self.fraction, state.dt, lower, upper)
+
+    def _limits(self, state: State) -> _Interval:
+        """The position limits of the state's model (kept while the model stays)."""
+        self._interval = _Interval.of(state.model, 0.0, self._interval)
+        return self._interval
 
 
 @dataclass(eq=False)
@@ -151,6 +193,10 @@ class JointVelocityLimits(Limit):
             upper = scale * v_max
             self._source, self._bounds = (v_max, scale), (frozen(-upper), frozen(upper))
         return self._bounds
+
+    def narrow(self, state: State, lower: np.ndarray, upper: np.ndarray) -> None:
+        """:meth:`bounds` intersected into ``lower``, ``upper`` (n,) in place, in one compiled pass."""
+        _intersect(*self.bounds(state), lower, upper)
 
 
 @dataclass(eq=False)

@@ -9,8 +9,14 @@ from hypothesis import strategies as st
 from rows_fast_path import assert_writes_its_rows
 
 from robots import baxter
-from taskctl import State
-from tasks import JointLimitTask, JointPositionLimits, JointVelocityLimits, approach_bounds
+from taskctl import Limit, Stack, State, TaskError
+from tasks import (
+    JointLimitTask,
+    JointPositionLimits,
+    JointVelocityLimits,
+    MinJointVelocity,
+    approach_bounds,
+)
 
 ARM = baxter.load("left")
 # The 2020 system's limits (sofar §2.2), for its activation values.
@@ -120,3 +126,42 @@ def test_joint_limit_task_fast_path_writes_the_bounds() -> None:
     q = ARM.neutral()
     q[0] = ARM.q_max[0] - 0.05  # in the band: a push back
     assert_writes_its_rows(task, earlier, state(q))
+
+
+class ListedLimits(Limit):
+    """A user's limit without its own ``narrow``: plain lists, one bound open."""
+
+    def bounds(self, state: State) -> tuple[list[float], list[float]]:
+        return [-0.5] * state.model.nq, [np.inf] * state.model.nq
+
+
+box_values = st.sampled_from([-np.inf, -2.0, -0.0, 0.0, 0.3, 2.0, np.inf, np.nan])
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(st.floats(-4.0, 4.0), min_size=7, max_size=7),
+    st.lists(box_values, min_size=14, max_size=14),
+    st.sampled_from([JointPositionLimits(fraction=0.3), JointVelocityLimits(scale=0.7), ListedLimits()]),
+)
+def test_a_limit_narrows_a_box_as_numpy_intersects_its_bounds(
+    q: list[float], box: list[float], limit: Limit
+) -> None:
+    """``narrow`` (compiled for the library's limits) gives numpy's maximum / minimum with ``bounds``, NaN
+    included, value for value."""
+    s = state(np.asarray(q))
+    lower, upper = np.array(box[:7]), np.array(box[7:])
+    lo, hi = limit.bounds(s)
+    expected = np.maximum(lower, lo), np.minimum(upper, hi)
+    limit.narrow(s, lower, upper)
+    np.testing.assert_array_equal(lower, expected[0])
+    np.testing.assert_array_equal(upper, expected[1])
+
+
+def test_a_limit_of_the_wrong_shape_is_named() -> None:
+    class Short(ListedLimits):
+        def bounds(self, state: State) -> tuple[list[float], list[float]]:
+            return [-1.0] * 3, [1.0] * 3
+
+    with pytest.raises(TaskError, match=r"Short: bounds of shapes \(3,\), \(3,\) for 7 joints"):
+        Stack([[MinJointVelocity()]], limits=[Short()]).bounds(state(ARM.neutral()))
