@@ -7,6 +7,9 @@ Conventions:
   quaternion, exact at 0 and near π (no arccos of the trace).
 - The pose error is ``[p_ref − p; ρ]`` (6,), base frame [m; rad].
 - Quaternions are ``(w, x, y, z)``, unit; they appear at the edges only.
+- A point's Jacobian is ``[linear; angular]`` in the base frame at the point (Pinocchio's
+  LOCAL_WORLD_ALIGNED), from the joints' Jacobians in the WORLD frame (Pinocchio's ``data.J``: each column a
+  joint's unit twist, its linear part the velocity of the point at the base origin).
 """
 
 from __future__ import annotations
@@ -109,3 +112,20 @@ def _unit_quaternion(quat_wxyz: np.ndarray) -> np.ndarray:
     if norm < 1e-9:
         raise ValueError("a quaternion of (near) zero norm is not a rotation")
     return quat / norm
+
+
+@njit(cache=True)
+def point_jacobian_into(J_world: np.ndarray, columns: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:
+    """The Jacobian (6×n) of the point ``p`` (3,) [m] moved by the joints ``columns`` (n booleans) into
+    ``out``: ``[v − p × ω; ω]`` of each such column ``[v; ω]`` of ``J_world``, zero in the others (the
+    arithmetic of Pinocchio's ``getFrameJacobian``, to the bit)."""
+    for c in range(J_world.shape[1]):
+        if not columns[c]:
+            for r in range(6):
+                out[r, c] = 0.0
+            continue
+        wx, wy, wz = J_world[3, c], J_world[4, c], J_world[5, c]
+        out[0, c] = J_world[0, c] - (p[1] * wz - p[2] * wy)
+        out[1, c] = J_world[1, c] - (p[2] * wx - p[0] * wz)
+        out[2, c] = J_world[2, c] - (p[0] * wy - p[1] * wx)
+        out[3, c], out[4, c], out[5, c] = wx, wy, wz

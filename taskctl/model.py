@@ -75,6 +75,11 @@ class RobotModel:
             self.frame_id(frame)
         self._q = np.full(n, np.nan)
         self._q_bytes: bytes | None = None  # the bytes of the last validated q (the update cache's key)
+        self.joint_jacobians: np.ndarray = self.data.J.reshape(6, n)
+        """The joints' Jacobians (6×n) at the last update, WORLD frame (Pinocchio's ``data.J``, see
+        :mod:`taskctl.geometry`): a read-only view that follows every update."""
+        self.joint_jacobians.flags.writeable = False
+        self._columns: dict[str, np.ndarray] = {}
         self._data_dot = model.createData()
         self._data_com = model.createData()
         self._com_q_bytes: bytes | None = None
@@ -198,6 +203,20 @@ class RobotModel:
             for view in placement[1:]:
                 view.flags.writeable = False
         return placement[1], placement[2]
+
+    def frame_columns(self, name: str) -> np.ndarray:
+        """The joints that move frame ``name``: n booleans (read-only), True in the Jacobian columns that may
+        be nonzero."""
+        columns = self._columns.get(name)
+        if columns is None:
+            joint = self.model.frames[self.frame_id(name)].parentJoint
+            columns = np.zeros(self.nq, dtype=np.bool_)
+            for j in self.model.supports[joint].tolist()[1:]:
+                start = self.model.joints[j].idx_v
+                columns[start : start + self.model.joints[j].nv] = True
+            columns.flags.writeable = False
+            self._columns[name] = columns
+        return columns
 
     def frame_jacobian(self, name: str) -> np.ndarray:
         """6×n Jacobian of frame ``name``, ``[linear; angular]``, LOCAL_WORLD_ALIGNED, at the last update."""

@@ -145,7 +145,7 @@ class SelfCollisionAvoidance(Constraint):
         candidates, found = self._query(state, self.influence_distance)
         if candidates.size == 0:
             return self._no_rows
-        J = self.model.data.J.reshape(6, -1)  # (a 1-joint model's is given as a vector)
+        J = self.model.joint_jacobians
         joints, support = self._broad.pair_joints, self._broad.support
         gains = (self.security_distance, self.influence_distance, self.approach_speed)
         entry = (self.entry_speed, self.plain_distance)

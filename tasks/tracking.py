@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from taskctl.geometry import pose_error_into
+from taskctl.geometry import point_jacobian_into, pose_error_into
 from taskctl.model import RobotModel
 from taskctl.reference import Reference
 from taskctl.task import PoseTask, Rows, State
@@ -193,16 +193,19 @@ class FramePose(FrameTarget):
 
     def write_rows(self, state: State, out: Rows) -> bool:
         """Fast path (see :meth:`Task.write_rows`): the masked Jacobian and desired twist into ``out``."""
-        J = state.model.frame_jacobian(self.frame)
-        if out.A.shape[1] != J.shape[1] or not out.A.flags.writeable:
+        model = state.model
+        if out.A.shape[1] != model.nq or not out.A.flags.writeable:
             return False  # (another model; or a 6-joint Jacobian that was the identity)
         rows = self._rows
         if rows is None:
-            poses = self._poses(state.model)
-            _clik_rows(J, *poses, self.twist, self.accel, 0.5 * state.dt, self._gain, out.A, out.lower)
+            J, columns = model.joint_jacobians, model.frame_columns(self.frame)
+            poses = self._poses(model)
+            _clik_rows(
+                J, columns, *poses, self.twist, self.accel, 0.5 * state.dt, self._gain, out.A, out.lower
+            )
         else:
-            np.take(J, rows, axis=0, out=out.A)
-            np.take(self._desired(self.pose_error(state.model), state.dt), rows, out=out.lower)
+            np.take(model.frame_jacobian(self.frame), rows, axis=0, out=out.A)
+            np.take(self._desired(self.pose_error(model), state.dt), rows, out=out.lower)
         return True
 
     def _desired(self, error: np.ndarray, dt: float) -> np.ndarray:
@@ -233,7 +236,8 @@ class FrameOrientation(FramePose):
 
 @njit(cache=True)
 def _clik_rows(
-    J: np.ndarray,
+    J_world: np.ndarray,
+    columns: np.ndarray,
     R_ref: np.ndarray,
     p_ref: np.ndarray,
     R_cur: np.ndarray,
@@ -245,9 +249,10 @@ def _clik_rows(
     A: np.ndarray,
     desired: np.ndarray,
 ) -> None:
-    """:class:`FramePose`'s full rows in one pass: ``A = J`` and ``desired`` = the CLIK rate of the pose
-    error between ``(R_ref, p_ref)`` and ``(R_cur, p_cur)`` (see :func:`_clik`)."""
-    A[:] = J
+    """:class:`FramePose`'s full rows in one pass: ``A`` = the frame's Jacobian (from the joints' ``J_world``
+    and its ``columns``, see :func:`~taskctl.geometry.point_jacobian_into`) and ``desired`` = the CLIK rate
+    of the pose error between ``(R_ref, p_ref)`` and ``(R_cur, p_cur)`` (see :func:`_clik`)."""
+    point_jacobian_into(J_world, columns, p_cur, A)
     pose_error_into(R_ref, p_ref, R_cur, p_cur, desired)
     _clik(twist, accel, half_dt, gain, desired, desired)
 

@@ -11,7 +11,9 @@ from hypothesis.extra.numpy import arrays
 
 import robots.baxter as baxter
 import taskctl.model
+from robots import catalog
 from taskctl import RobotModel
+from taskctl.geometry import point_jacobian_into
 
 GRIPPER = "left_gripper"
 
@@ -184,3 +186,19 @@ def test_update_returns_the_validated_q_and_never_caches_a_bad_one(robot: RobotM
         robot.update(q.reshape(1, 7))  # the same bytes in another shape
     with pytest.raises(ValueError, match="finite"):
         robot.update(np.full(7, np.nan))
+
+
+@pytest.mark.parametrize("name", ["baxter", *catalog.NAMES])
+def test_the_compiled_frame_jacobian_is_pinocchio_s_to_the_bit(name: str) -> None:
+    """``point_jacobian_into`` on the model's joint Jacobians and a frame's columns and origin is
+    ``getFrameJacobian`` (LOCAL_WORLD_ALIGNED), value for value."""
+    model = baxter.load("both") if name == "baxter" else catalog.load(name).model
+    rng = np.random.default_rng(5)
+    frames = [*model.end_effectors, model.model.frames[model.model.nframes - 1].name]
+    for _ in range(20):
+        model.update(rng.uniform(model.q_min, model.q_max))
+        for frame in frames:
+            out = np.full((6, model.nq), np.nan)
+            _, p = model.frame_placement(frame)
+            point_jacobian_into(model.joint_jacobians, model.frame_columns(frame), p, out)
+            np.testing.assert_array_equal(out, model.frame_jacobian(frame))
