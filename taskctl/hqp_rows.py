@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit
 
 from taskctl.stack import Level
-from taskctl.task import Rows, State, TaskError, fast_path_rows
+from taskctl.task import Rows, State, Task, TaskError, fast_path_rows
 
 
 @lru_cache(maxsize=8)
@@ -81,10 +81,13 @@ class _Slot:
         self.E: _Block | None = None
         self.C: _Block | None = None
         self._out: Rows | None = None
+        self._fast = type(task).write_rows is not Task.write_rows  # (the default has no fast path)
 
     def write(self, state: State) -> bool:
         """This tick's rows written by the slot's task through its fast path (:meth:`Task.write_rows`); False
         when it has none for these rows (then use ``put``)."""
+        if not self._fast:
+            return False
         if self._out is None:
             self._out = self._rows_view()
             if self._out is None:

@@ -206,3 +206,16 @@ def test_update_refuses_another_stack() -> None:
     others = [[[second]], [[fast], [second]], [[fast, second]], [[(fast, 2.0)]]]
     for levels in others:
         assert not layout.update(Stack(levels).levels, None, [])
+
+
+def test_a_task_without_a_fast_path_is_not_asked_for_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A task that keeps ``Task.write_rows`` (no fast path) only has its ``rows`` called, tick after tick."""
+    slow = Given(Rows.equality(np.ones((1, 2)), np.zeros(1)), "slow")
+    stack = Stack([[slow]])
+    layout = fresh(stack, 2)
+    asked = []
+    monkeypatch.setattr(Task, "write_rows", lambda task, state, out: asked.append(task) or False)
+    for value in (1.0, 2.0):
+        slow.current = Rows.equality(np.ones((1, 2)), np.array([value]))
+        assert layout.update(stack.levels, None, []) and layout.levels[0].b[0] == value
+    assert asked == []
