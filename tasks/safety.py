@@ -161,7 +161,11 @@ class JointPositionLimits(Limit):
         return bounds[0], bounds[1]
 
     def narrow(self, state: State, lower: np.ndarray, upper: np.ndarray) -> None:
-        """:meth:`bounds` intersected into ``lower``, ``upper`` (n,) in place, in one compiled pass."""
+        """:meth:`bounds` intersected into ``lower``, ``upper`` (n,) in place, in one compiled pass (a
+        subclass's own ``bounds``: by :meth:`Limit.narrow`)."""
+        if type(self).bounds is not JointPositionLimits.bounds:
+            super().narrow(state, lower, upper)
+            return
         self._limits(state).narrow(state.q, self.fraction, state.dt, lower, upper)
 
     def _limits(self, state: State) -> _Interval:
@@ -195,7 +199,11 @@ class JointVelocityLimits(Limit):
         return self._bounds
 
     def narrow(self, state: State, lower: np.ndarray, upper: np.ndarray) -> None:
-        """:meth:`bounds` intersected into ``lower``, ``upper`` (n,) in place, in one compiled pass."""
+        """:meth:`bounds` intersected into ``lower``, ``upper`` (n,) in place, in one compiled pass (a
+        subclass's own ``bounds``: by :meth:`Limit.narrow`)."""
+        if type(self).bounds is not JointVelocityLimits.bounds:
+            super().narrow(state, lower, upper)
+            return
         _intersect(*self.bounds(state), lower, upper)
 
 

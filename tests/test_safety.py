@@ -165,3 +165,17 @@ def test_a_limit_of_the_wrong_shape_is_named() -> None:
 
     with pytest.raises(TaskError, match=r"Short: bounds of shapes \(3,\), \(3,\) for 7 joints"):
         Stack([[MinJointVelocity()]], limits=[Short()]).bounds(state(ARM.neutral()))
+
+
+@pytest.mark.parametrize("base", [JointPositionLimits, JointVelocityLimits])
+def test_a_subclass_s_own_bounds_are_the_ones_that_narrow(base: type[Limit]) -> None:
+    class Halved(base):
+        def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+            lower, upper = super().bounds(state)
+            return 0.5 * lower, 0.5 * upper
+
+    s = state(ARM.neutral())
+    lower, upper = Stack([[MinJointVelocity()]], limits=[Halved()]).bounds(s)
+    expected = base().bounds(s)
+    np.testing.assert_array_equal(lower, 0.5 * expected[0])
+    np.testing.assert_array_equal(upper, 0.5 * expected[1])
