@@ -128,8 +128,9 @@ class SelfCollisionAvoidance(Constraint):
             for request in self._data.distanceRequests:
                 request.enable_cached_gjk_guess = False  # rows: a pure function of the state
         laid_out = np.array([(p.first, p.second) for p in self._geometry.collisionPairs])
-        self._broad = _BroadPhase(self.model.model, self._geometry, laid_out)
-        self._seen = _SeenDistances.of(self.model.model, self._geometry, laid_out)
+        broad = self._broad = _BroadPhase(self.model.model, self._geometry, laid_out)
+        revolute = broad.chain is not None
+        self._seen = _SeenDistances.of(self.model.model, self._geometry, broad) if revolute else None
         empty, n = frozen(np.empty(0)), self.model.nq
         self._no_rows = Rows(frozen(np.empty((0, n))), empty, frozen(np.empty(0)), empty, empty)
         """The rows when no pair is near (read-only)."""
@@ -230,7 +231,7 @@ class _BroadPhase:
     def __init__(self, model: pin.Model, geometry: pin.GeometryModel, pairs: np.ndarray) -> None:
         objects = geometry.geometryObjects
         joints = np.array([obj.parentJoint for obj in objects])
-        self._boxes = np.zeros((len(objects), 4, 4))
+        self.boxes = np.zeros((len(objects), 4, 4))
         """Per geometry, its AABB in its joint's frame: ``[R | centre]`` (3×4), ``[half extents, radius]``."""
         for g, obj in enumerate(objects):
             shape = obj.geometry
@@ -238,15 +239,16 @@ class _BroadPhase:
             aabb = shape.aabb_local
             half = 0.5 * (np.asarray(aabb.max_, dtype=float) - np.asarray(aabb.min_, dtype=float))
             centre = 0.5 * (np.asarray(aabb.max_, dtype=float) + np.asarray(aabb.min_, dtype=float))
-            self._boxes[g, :3, :3] = obj.placement.rotation
-            self._boxes[g, :3, 3] = obj.placement.act(centre)
-            self._boxes[g, 3] = (*half, np.linalg.norm(half))
+            self.boxes[g, :3, :3] = obj.placement.rotation
+            self.boxes[g, :3, 3] = obj.placement.act(centre)
+            self.boxes[g, 3] = (*half, np.linalg.norm(half))
         self._joints = np.unique(joints[joints > 0])
         """The moving joints (Pinocchio ids) that carry geometry; slot 0 of the placements is the base."""
         self._slots = list(enumerate(self._joints.tolist(), start=1))
         self._slot = np.searchsorted(self._joints, joints) + 1
         self._slot[joints == 0] = 0
-        self._pairs = pairs
+        self.pairs = pairs
+        """Per pair, its geometries a and b (indices of the geometry objects)."""
         self.pair_joints = joints[pairs]
         """Per pair, the Pinocchio ids of the joints moving geometries a and b."""
         self.support = np.zeros((model.njoints, model.nv))
@@ -258,13 +260,13 @@ class _BroadPhase:
         self._placements[0, :, :3] = np.eye(3)
         self._world = np.zeros((len(objects), 3, 4))
         self._found = np.empty(pairs.shape[0], dtype=np.int64)
-        self._chain = _RevoluteChain.of(model, self._joints)
+        self.chain = _RevoluteChain.of(model, self._joints)
         """The joints' kinematics for the compiled forward kinematics, or None (a joint it does not model)."""
 
     def candidates(self, q: np.ndarray, data: pin.Data, below: float) -> np.ndarray:
         """Indices of the pairs whose bound is below ``below`` [m] at ``q`` [rad] (joint placements by the
         compiled forward kinematics of a revolute chain, else from ``data``, updated at ``q``)."""
-        placements, chain = self._placements, self._chain
+        placements, chain = self._placements, self.chain
         if chain is not None:
             _revolute_placements(q, *chain, placements)
         else:  # (about a microsecond a joint: Pinocchio's placements one by one)
@@ -272,7 +274,7 @@ class _BroadPhase:
             for i, joint in self._slots:
                 placements[i] = oMi[joint].homogeneous[:3]
         found = self._found
-        count = _broad_phase(placements, self._slot, self._boxes, self._pairs, below, self._world, found)
+        count = _broad_phase(placements, self._slot, self.boxes, self.pairs, below, self._world, found)
         if count < 0:
             raise ValueError("non-finite geometry placements or sizes")
         return found[:count].copy()
@@ -300,24 +302,21 @@ class _SeenDistances:
         """Per pair, its last measured distance [m] (−inf: never measured)."""
 
     @classmethod
-    def of(cls, model: pin.Model, geometry: pin.GeometryModel, pairs: np.ndarray) -> _SeenDistances | None:
-        """The record of ``pairs`` (indices of geometry objects), or None when a joint is not revolute."""
-        if _RevoluteChain.of(model, np.arange(1, model.njoints)) is None:
-            return None
+    def of(cls, model: pin.Model, geometry: pin.GeometryModel, broad: _BroadPhase) -> _SeenDistances:
+        """The record of the broad phase's pairs (its boxes give the geometries' spheres; revolute joints)."""
         rho = np.zeros((len(geometry.geometryObjects), model.nv))
         for g, obj in enumerate(geometry.geometryObjects):
-            aabb = obj.geometry.aabb_local  # (computed by the broad phase)
-            lo, hi = np.asarray(aabb.min_, dtype=float), np.asarray(aabb.max_, dtype=float)
-            extent = np.linalg.norm(obj.placement.act(0.5 * (lo + hi))) + 0.5 * np.linalg.norm(hi - lo)
+            extent = np.linalg.norm(broad.boxes[g, :3, 3]) + broad.boxes[g, 3, 3]  # (its sphere's reach)
             chain = model.supports[obj.parentJoint].tolist()[1:]  # (the moving joints, base first)
             offsets = [np.linalg.norm(model.jointPlacements[j].translation) for j in chain]
             for i, joint in enumerate(chain):
                 rho[g, model.joints[joint].idx_v] = sum(offsets[i + 1 :]) + extent
+        pairs = broad.pairs
         return cls(rho[pairs[:, 0]] + rho[pairs[:, 1]])
 
     def unsettled(self, candidates: np.ndarray, q: np.ndarray, below: float) -> np.ndarray:
         """The ``candidates`` (pair indices) that may be closer than ``below`` [m] at ``q`` (in order)."""
-        count = _unsettled(candidates, q, self.q, self.distance, self.reach, below - self.MARGIN)
+        count = _unsettled(candidates, q, self.q, self.distance, self.reach, below + self.MARGIN)
         return candidates[:count]
 
     def record(self, pair: int, q: np.ndarray, distance: float) -> None:

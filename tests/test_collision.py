@@ -421,7 +421,7 @@ def test_the_compiled_joint_placements_are_pinocchios(model: RobotModel) -> None
     """The broad phase's forward kinematics of the revolute chain equals Pinocchio's ``oMi`` (to 1e-12)."""
     task = SelfCollisionAvoidance(model)
     broad = task._broad
-    assert broad._chain is not None
+    assert broad.chain is not None
     for seed in range(5):
         q = random_q(model, seed)
         model.update(q)
@@ -447,7 +447,7 @@ def test_the_broad_phase_falls_back_to_pinocchio_for_other_joints() -> None:
     geometry.addCollisionPair(pin.CollisionPair(0, 1))
     slider = RobotModel(model, [-1.0], [1.0], [1.0], ["link"], "slider", collision_model=geometry)
     task = SelfCollisionAvoidance(slider)
-    assert task._broad._chain is None
+    assert task._broad.chain is None
     for x, expected in ((0.0, 0.35), (0.32, 0.03)):
         names, d = task.distances(state(slider, np.array([x])))
         assert d[0] == pytest.approx(expected, abs=1e-9)
@@ -505,3 +505,13 @@ def test_a_pair_that_cannot_have_come_near_is_not_measured_again(monkeypatch: py
     large = q + np.array([-0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # (its points may have moved 77 mm)
     task.rows(state(model, large))
     assert calls == [6, 6]
+
+
+def test_a_pair_within_coal_s_margin_of_the_distance_is_measured_again() -> None:
+    """A pair last measured less than ``MARGIN`` beyond the asked distance is measured again even when the
+    joints have not moved (coal's error could hide that it is nearer); one farther is not."""
+    seen = SelfCollisionAvoidance(LEFT)._seen
+    q = LEFT.neutral()
+    seen.record(3, q, 0.05 + 0.5 * seen.MARGIN)
+    seen.record(4, q, 0.05 + 2.0 * seen.MARGIN)
+    np.testing.assert_array_equal(seen.unsettled(np.array([3, 4]), q, 0.05), [3])
