@@ -66,7 +66,6 @@ class RobotModel:
         if np.any(self.v_max <= 0):
             raise ValueError("v_max must be positive for every joint")
         self._frame_ids: dict[str, int] = {}
-        self._placements: dict[str, tuple[pin.SE3, np.ndarray, np.ndarray]] = {}
         self.end_effectors: tuple[str, ...] = tuple(end_effectors)
         self.collision_model = collision_model
         if collision_model is not None:
@@ -75,11 +74,8 @@ class RobotModel:
             self.frame_id(frame)
         self._q = np.full(n, np.nan)
         self._q_bytes: bytes | None = None  # the bytes of the last validated q (the update cache's key)
-        self.joint_jacobians: np.ndarray = self.data.J.reshape(6, n)
-        """The joints' Jacobians (6×n) at the last update, WORLD frame (Pinocchio's ``data.J``, see
-        :mod:`taskctl.geometry`): a read-only view that follows every update."""
-        self.joint_jacobians.flags.writeable = False
         self._columns: dict[str, np.ndarray] = {}
+        self._views_on_data()
         self._data_dot = model.createData()
         self._data_com = model.createData()
         self._com_q_bytes: bytes | None = None
@@ -192,6 +188,23 @@ class RobotModel:
     def frame_pose(self, name: str) -> pin.SE3:
         """Pose of frame ``name`` in the base frame at the last ``update`` (a copy)."""
         return pin.SE3(self.data.oMf[self.frame_id(name)])
+
+    def _views_on_data(self) -> None:
+        """The views on ``data`` (they hold no reference to it: made again for a copy's own data)."""
+        self._placements: dict[str, tuple[pin.SE3, np.ndarray, np.ndarray]] = {}
+        self.joint_jacobians: np.ndarray = self.data.J.reshape(6, self.nq)
+        """The joints' Jacobians (6×n) at the last update, WORLD frame (Pinocchio's ``data.J``, see
+        :mod:`taskctl.geometry`): a read-only view that follows every update."""
+        self.joint_jacobians.flags.writeable = False
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state["_placements"], state["joint_jacobians"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._views_on_data()
 
     def frame_placement(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """Rotation (3×3) and translation (3,) [m] of frame ``name`` in the base frame at the last ``update``:

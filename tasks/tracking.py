@@ -97,6 +97,11 @@ class FrameTarget(PoseTask):
         self._rows = _mask_indices(self.mask)
         self._target_views: tuple[pin.SE3 | None, ...] = (None,)
 
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_target_views"] = (None,)  # (views on the target: made again for a copy's own target)
+        return state
+
     @property
     def full_pose(self) -> bool:
         """True without a mask (all six rows)."""

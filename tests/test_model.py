@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import copy
+import pickle
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -202,3 +205,19 @@ def test_the_compiled_frame_jacobian_is_pinocchio_s_to_the_bit(name: str) -> Non
             _, p = model.frame_placement(frame)
             point_jacobian_into(model.joint_jacobians, model.frame_columns(frame), p, out)
             np.testing.assert_array_equal(out, model.frame_jacobian(frame))
+
+
+@pytest.mark.parametrize("duplicate", [copy.copy, copy.deepcopy, lambda m: pickle.loads(pickle.dumps(m))])
+def test_a_copy_s_views_follow_its_own_updates(duplicate) -> None:  # noqa: ANN001
+    robot = baxter.load("left")
+    robot.update(robot.neutral())
+    robot.frame_placement(GRIPPER)  # (views made before the copy)
+    twin = duplicate(robot)
+    q = robot.neutral() + 0.2
+    twin.update(q)
+    R, p = twin.frame_placement(GRIPPER)
+    np.testing.assert_array_equal(p, twin.frame_pose(GRIPPER).translation)
+    np.testing.assert_array_equal(R, twin.frame_pose(GRIPPER).rotation)
+    np.testing.assert_array_equal(twin.joint_jacobians, twin.data.J)
+    robot.update(robot.neutral() - 0.2)
+    np.testing.assert_array_equal(robot.joint_jacobians, robot.data.J)

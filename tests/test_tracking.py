@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -178,3 +180,13 @@ def test_fast_path_declines_another_model_and_an_identity_matrix() -> None:
     assert not task.write_rows(state(), wrong_width)
     out.A.flags.writeable = False  # (as the HQP gives a block holding the identity)
     assert not task.write_rows(state(), out)
+
+
+def test_a_copied_task_reads_its_own_target() -> None:
+    task = FramePose(FRAME)
+    task.set_target(offset_target(np.array([0.02, 0.0, 0.0]), np.zeros(3)))
+    before = task.error(state().model)  # (the target's views are made)
+    twin = copy.deepcopy(task)
+    twin.target.translation[1] += 0.01  # (in place: the copy's own target)
+    np.testing.assert_allclose(twin.error(state().model), before + [0, 0.01, 0, 0, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(task.error(state().model), before, atol=1e-12)
