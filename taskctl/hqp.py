@@ -152,9 +152,8 @@ class HQP(Solver):
                 tried = ", ".join(b.name for b in self._backends[k])
                 notes.append(f"level {k}: backend(s) {tried} failed; the optimum of the levels above kept")
                 unsolved, clamp = k, kernels.finish(work.floats, work.ints, box_lo, box_hi, qdot)
-                tol = max(self.tolerance, kernels.ACTIVE_TOLERANCE)
                 rows = (layout.buffer, layout.weights, layout.table)
-                kernels.level_report(*rows, qdot, tol, work.ints, work.report)
+                kernels.level_report(*rows, qdot, self.tolerance, work.ints, work.report)
                 times[k + 1 :] = 0.0
                 break
             if used:

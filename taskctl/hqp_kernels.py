@@ -170,7 +170,7 @@ def run(
             wi[ACTIVE_SET_LEVELS] += 1
         times[k] = _now_us(wi) - start
     clamp = _clamp(v[0], box_lo, box_hi, qdot)
-    level_report(rows, weights, table, qdot, max(tol, ACTIVE_TOLERANCE), wi, report)
+    level_report(rows, weights, table, qdot, tol, wi, report)
     return DONE, clamp
 
 
@@ -240,7 +240,8 @@ def level_report(
 ) -> None:
     """Every level's report at ``qdot`` into ``out`` (a row per level): the weighted squared slack of its
     rows (each row's distance to its value or bounds), the largest slack (0 when every row holds) and the
-    number of inequality rows within ``tol`` of a bound."""
+    number of inequality rows within ``max(tol, ACTIVE_TOLERANCE)`` of a bound (``tol``: the cascade's)."""
+    tol = max(tol, ACTIVE_TOLERANCE)
     for k in range(table.shape[0]):
         E, b, ew, C, lower, upper, cw = level_rows(rows, weights, table, k, wi)
         residual, slack, active = 0.0, 0.0, 0

@@ -222,11 +222,7 @@ class RobotModel:
         be nonzero."""
         columns = self._columns.get(name)
         if columns is None:
-            joint = self.model.frames[self.frame_id(name)].parentJoint
-            columns = np.zeros(self.nq, dtype=np.bool_)
-            for j in self.model.supports[joint].tolist()[1:]:
-                start = self.model.joints[j].idx_v
-                columns[start : start + self.model.joints[j].nv] = True
+            columns = support_columns(self.model, self.model.frames[self.frame_id(name)].parentJoint)
             columns.flags.writeable = False
             self._columns[name] = columns
         return columns
@@ -272,6 +268,15 @@ class RobotModel:
     def __repr__(self) -> str:
         joints, frames = list(self.joint_names), list(self.end_effectors)
         return f"RobotModel({self.name!r}, joints={joints}, end_effectors={frames})"
+
+
+def support_columns(model: pin.Model, joint: int) -> np.ndarray:
+    """The velocity columns of the joints that move Pinocchio joint ``joint`` (its support): nv booleans."""
+    columns = np.zeros(model.nv, dtype=np.bool_)
+    for j in model.supports[joint].tolist()[1:]:
+        start = model.joints[j].idx_v
+        columns[start : start + model.joints[j].nv] = True
+    return columns
 
 
 def _vector(values: Sequence[float], n: int, label: str) -> np.ndarray:

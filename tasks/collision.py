@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from taskctl.model import RobotModel
+from taskctl.model import RobotModel, support_columns
 from taskctl.task import Constraint, Rows, State
 from tasks._arrays import frozen
 
@@ -251,11 +251,8 @@ class _BroadPhase:
         """Per pair, its geometries a and b (indices of the geometry objects)."""
         self.pair_joints = joints[pairs]
         """Per pair, the Pinocchio ids of the joints moving geometries a and b."""
-        self.support = np.zeros((model.njoints, model.nv))
+        self.support = np.array([support_columns(model, j) for j in range(model.njoints)], dtype=float)
         """Per joint, 1 in the velocity columns of the joints that move it (its support), else 0."""
-        for j in range(1, model.njoints):
-            for k in model.supports[j].tolist()[1:]:
-                self.support[j, model.joints[k].idx_v] = 1.0
         self._placements = np.zeros((self._joints.size + 1, 3, 4))
         self._placements[0, :, :3] = np.eye(3)
         self._world = np.zeros((len(objects), 3, 4))

@@ -37,7 +37,7 @@ def _approach(q: np.ndarray, interval: np.ndarray, rate: float, v_max: np.ndarra
     bounds = np.empty((2, q.shape[0]))
     for side in range(2):
         for i in range(q.shape[0]):
-            bounds[side, i] = _approach_rate(rate * (interval[side, i] - q[i]), v_max[i])
+            bounds[side, i] = _approach_side(q, interval, rate, v_max, side, i)
     return bounds
 
 
@@ -48,8 +48,8 @@ def _band_bounds(
     """The approach bounds of ``interval`` with their pushing side cut at 0 (``lower ≤ 0 ≤ upper``: the
     :class:`JointLimitTask`'s rows) into ``lower``, ``upper`` [rad/s]."""
     for i in range(q.shape[0]):
-        lower[i] = min(_approach_rate(rate * (interval[0, i] - q[i]), v_max[i]), 0.0)
-        upper[i] = max(_approach_rate(rate * (interval[1, i] - q[i]), v_max[i]), 0.0)
+        lower[i] = min(_approach_side(q, interval, rate, v_max, 0, i), 0.0)
+        upper[i] = max(_approach_side(q, interval, rate, v_max, 1, i), 0.0)
 
 
 @njit(cache=True)
@@ -58,8 +58,8 @@ def _narrow_to_approach(
 ) -> None:
     """``lower``, ``upper`` intersected in place with the approach bounds of ``interval`` [rad/s]."""
     for i in range(q.shape[0]):
-        lower[i] = _larger(lower[i], _approach_rate(rate * (interval[0, i] - q[i]), v_max[i]))
-        upper[i] = _smaller(upper[i], _approach_rate(rate * (interval[1, i] - q[i]), v_max[i]))
+        lower[i] = _larger(lower[i], _approach_side(q, interval, rate, v_max, 0, i))
+        upper[i] = _smaller(upper[i], _approach_side(q, interval, rate, v_max, 1, i))
 
 
 @njit(cache=True)
@@ -80,6 +80,14 @@ def _larger(a: float, b: float) -> float:
 def _smaller(a: float, b: float) -> float:
     """``numpy.minimum`` of two floats (NaN when either is)."""
     return a if a <= b or a != a else b
+
+
+@njit(cache=True)
+def _approach_side(
+    q: np.ndarray, interval: np.ndarray, rate: float, v_max: np.ndarray, side: int, i: int
+) -> float:
+    """Joint i's approach bound toward side ``side`` (0: lower, 1: upper) of ``interval`` [rad/s]."""
+    return _approach_rate(rate * (interval[side, i] - q[i]), v_max[i])
 
 
 @njit(cache=True)
