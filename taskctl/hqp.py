@@ -128,24 +128,23 @@ class HQP(Solver):
         does not fail the solve: see :class:`HQP`."""
         start = time.perf_counter()
         n = state.model.nq
+        qdot, called = np.empty(n), []
         try:
-            box_lo, box_hi = self.stack.bounds(state)
-            layout = self._gather(state, n)
+            box_lo, box_hi = self.stack.box(state)  # (checked by the cascade)
+            if not self._update(state, n, called):
+                self._gather(state, n, called)
+            k, clamp = self._run(0, box_lo, box_hi, qdot)
+            if k == kernels.BAD_ROWS:  # (rows that fit the layout, invalid for it: another layout, or wrong)
+                self._gather(state, n, called)
+                k, clamp = self._run(0, box_lo, box_hi, qdot)
         except Exception as exc:  # (a task's or limit's code is the user's: whatever it raises)
             return Solution.failed(n, self.name, failure_reason(exc), _elapsed_us(start))
-        work = self._work
-        qdot, times = np.empty(n), work.times
-        count, first, unsolved = len(layout.levels), 0, None
+        layout, work = self._layout, self._work
+        times = work.times
+        count, unsolved = len(layout.levels), None
         backend_levels = self.backend_levels
         notes = []
-        while True:
-            k, clamp = kernels.run(
-                layout.buffer, layout.weights, layout.table, work.settings, first, box_lo, box_hi,
-                self.closed_form, self.active_set, self.tolerance, self.rank_tolerance, work.floats,
-                work.ints, work.qps, work.qp_floats, work.qp_ints, times, qdot, work.report,
-            )  # fmt: skip
-            if k < 0:
-                break
+        while k >= 0:
             self.backend_levels += 1
             used = self._qp_level(layout, work, k, k < count - 1)
             if used is None:
@@ -158,9 +157,9 @@ class HQP(Solver):
                 break
             if used:
                 notes.append(used)
-            first = k + 1
+            k, clamp = self._run(k + 1, box_lo, box_hi, qdot)
         if k == kernels.BAD_BOX:
-            return Solution.failed(n, self.name, "the hard limits gave NaN bounds", _elapsed_us(start))
+            return Solution.failed(n, self.name, self._bad_box(state), _elapsed_us(start))
         self.levels_solved += count
         self.qp_levels += self.backend_levels - backend_levels + int(work.ints[kernels.ACTIVE_SET_LEVELS])
         if not clamp <= _BOX_SLACK:
@@ -168,6 +167,14 @@ class HQP(Solver):
             return Solution.failed(n, self.name, message, _elapsed_us(start))
         reports = LazyLevelReports(_Reported(work.report.tolist()), times.tolist(), unsolved)
         return Solution(qdot, Status.OK, self.name, reports, _elapsed_us(start), "; ".join(notes))
+
+    def _bad_box(self, state: State) -> str:
+        """Why the hard limits' box is invalid (the cascade found a NaN or crossed bound)."""
+        try:
+            self.stack.bounds(state)
+        except Exception as exc:
+            return failure_reason(exc)
+        return "the hard limits gave NaN or crossed bounds"
 
     def _qp_level(self, layout: RowLayout, work: _CascadeBuffers, k: int, fix: bool) -> str | None:
         """Solve level ``k`` (whose closed-form step was not optimal) by its QP, move the cascade's x to its
@@ -193,21 +200,34 @@ class HQP(Solver):
                     return f"level {k}: {backends[0].name} failed, solved by {backend.name}" if used else ""
         return None
 
-    def _gather(self, state: State, n: int) -> RowLayout:
-        """Every task's rows of this tick in the layout's buffers (a new layout when the stack or the rows'
-        shapes or kinds changed); ``ValueError`` naming the task or level on wrong shapes or invalid rows."""
-        levels = self.stack.levels
+    def _run(self, first: int, box_lo: np.ndarray, box_hi: np.ndarray, qdot: np.ndarray) -> tuple[int, float]:
+        """:func:`~taskctl.hqp_kernels.run` from level ``first`` on the current layout."""
+        layout, work = self._layout, self._work
+        return kernels.run(
+            layout.buffer, layout.weights, layout.table, work.settings, first, box_lo, box_hi,
+            self.closed_form, self.active_set, self.tolerance, self.rank_tolerance, work.floats,
+            work.ints, work.qps, work.qp_floats, work.qp_ints, work.times, qdot, work.report,
+        )  # fmt: skip
+
+    def _update(self, state: State, n: int, called: list[Rows | None]) -> bool:
+        """Every task's rows of this tick in the current layout's buffers, unchecked (the cascade checks
+        them); False when there is no layout or the rows do not fit it (``called``: see
+        :meth:`RowLayout.update`)."""
         layout = self._layout
-        called: list[Rows | None] = []
-        if layout is not None and layout.n == n and layout.update(levels, state, called) and layout.valid():
-            return layout
+        return layout is not None and layout.n == n and layout.update(self.stack.levels, state, called)
+
+    def _gather(self, state: State, n: int, called: list[Rows | None]) -> None:
+        """Every task's rows of this tick, valid, in the buffers of a known or a new layout, made current
+        (after :meth:`_update` failed or the cascade found the rows invalid: ``called`` holds what it
+        computed); ``ValueError`` naming the task or level on wrong shapes or invalid rows."""
+        levels = self.stack.levels
         # Another layout also when the rows are invalid for their kinds (e.g. lower == upper in an inequality
         # row written by a fast path): either they fit another layout, or they are invalid.
         rows = _all_rows(levels, state, called)
         for known, work in self._known:  # (a task whose row count changes, e.g. collision rows, goes back)
             if known.n == n and known.laid_out_for(levels) and known.fill(levels, rows) and known.valid():
                 self._layout, self._work = known, work
-                return known
+                return
         layout = self._layout = RowLayout(levels, rows, n)
         layout.fill(levels, rows)  # (a layout always takes the rows it was derived from)
         self._work = _CascadeBuffers(layout, levels)
@@ -218,7 +238,6 @@ class HQP(Solver):
                 check_rows(task.name, given, n)  # (raises naming the task and what is wrong)
             names = [task.name for task, _ in levels[k].tasks]
             raise TaskError(f"invalid rows in level {k} {names}")
-        return layout
 
 
 def _all_rows(levels: list[Level], state: State, called: list[Rows | None]) -> list[list[Rows]]:

@@ -41,6 +41,8 @@ DONE = -1
 """What :func:`run` returns when every level was solved and ``qdot`` written."""
 BAD_BOX = -2
 """What :func:`run` returns when the box has a NaN bound or a lower bound above its upper bound."""
+BAD_ROWS = -3
+"""What :func:`run` returns when the rows are not :func:`finite_and_ordered`."""
 
 
 _CLOCK_ID = getattr(time, "CLOCK_MONOTONIC", None)
@@ -144,7 +146,8 @@ def run(
     declines. Returns ``(k, 0.0)`` for that level k (its normal equations left in the workspace, see
     :func:`solve_level`); once every level is solved, ``(DONE, clamp)`` with ``qdot`` = x clamped into the
     box and the largest clamp [rad/s] (inf when x is not finite), and ``report`` = every level's
-    :func:`level_report` at ``qdot``; ``(BAD_BOX, 0.0)`` for a box with a NaN bound or crossed bounds.
+    :func:`level_report` at ``qdot``; ``(BAD_BOX, 0.0)`` for a box with a NaN bound or crossed bounds,
+    ``(BAD_ROWS, 0.0)`` for rows that are not :func:`finite_and_ordered` (both checked when ``first`` is 0).
     ``times[k]`` gets each level's time [µs] (NaN without a clock); ``qp_ws`` and
     ``qp_wi`` are the active-set method's scratch (``hqp_active_set.workspace_size`` of the most QP
     variables, and as many floats more for its solution)."""
@@ -152,6 +155,10 @@ def run(
     if first == 0:
         if not _begin(v, wi, box_lo, box_hi):
             return BAD_BOX, 0.0
+        n, n_eq, n_in = wi[N_JOINTS], wi[N_EQUALITY], wi[N_INEQUALITY]
+        numbers, bounds = n_eq * (n + 1) + n_in * n, rows.shape[0] - 2 * n_in
+        if not finite_and_ordered(rows[:numbers], rows[bounds : bounds + n_in], rows[bounds + n_in :]):
+            return BAD_ROWS, 0.0
         wi[ACTIVE_SET_LEVELS] = 0
     count = table.shape[0]
     for k in range(first, count):
@@ -199,6 +206,19 @@ def _active_set_level(
     _qp_step(v, wi, y)
     if fix:
         _fix_level(rows, weights, table, k, rank_tol, v, wi)
+    return True
+
+
+@njit(cache=True)
+def finite_and_ordered(numbers: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
+    """Every number finite and ``lower < upper`` row by row (the rows of a layout: its matrices' entries
+    and equality values, its inequality bounds; NaN fails, and so do a +inf lower and a −inf upper)."""
+    for value in numbers:
+        if not np.isfinite(value):
+            return False
+    for i in range(lower.shape[0]):  # noqa: SIM110 - a loop compiles; all() of a generator does not
+        if not lower[i] < upper[i]:
+            return False
     return True
 
 

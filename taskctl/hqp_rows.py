@@ -19,8 +19,8 @@ from collections.abc import Sequence
 from functools import lru_cache
 
 import numpy as np
-from numba import njit
 
+from taskctl.hqp_kernels import finite_and_ordered
 from taskctl.stack import Level
 from taskctl.task import Rows, State, Task, TaskError, fast_path_rows
 
@@ -280,13 +280,13 @@ class RowLayout:
     def valid(self) -> bool:
         """True when every matrix entry and equality value is finite and every inequality row has
         ``lower < upper`` (NaN fails; so do a +inf lower and a −inf upper)."""
-        return _finite_and_ordered(self._numbers, self.lower, self.upper)
+        return finite_and_ordered(self._numbers, self.lower, self.upper)
 
     def invalid_level(self) -> int:
         """Index of the first level whose rows are not valid (see :meth:`valid`), or -1."""
         for k, level in enumerate(self.levels):
             numbers = np.concatenate([level.E.ravel(), level.b, level.C.ravel()])
-            if not _finite_and_ordered(numbers, level.lower, level.upper):
+            if not finite_and_ordered(numbers, level.lower, level.upper):
                 return k
         return -1
 
@@ -298,18 +298,6 @@ class RowLayout:
         E, b = buffer[: n_eq * n].reshape(n_eq, n), buffer[n_eq * n : e_end]
         C, bounds = buffer[e_end:c_end].reshape(n_in, n), buffer[c_end:].reshape(2, n_in)
         return E, b, C, bounds[0], bounds[1]
-
-
-@njit(cache=True)
-def _finite_and_ordered(numbers: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
-    """Every number finite and ``lower < upper`` row by row (compiled: the HQP checks it at every tick)."""
-    for value in numbers:
-        if not np.isfinite(value):
-            return False
-    for i in range(lower.shape[0]):  # noqa: SIM110 - a loop compiles; all() of a generator does not
-        if not lower[i] < upper[i]:
-            return False
-    return True
 
 
 def _all_equal(rows: Rows) -> bool:

@@ -72,6 +72,7 @@ class RobotModel:
             _check_geometry(model, collision_model)
         for frame in self.end_effectors:
             self.frame_id(frame)
+        self._shape = (n,)
         self._q = np.full(n, np.nan)
         self._q_bytes: bytes | None = None  # the bytes of the last validated q (the update cache's key)
         self._columns: dict[str, np.ndarray] = {}
@@ -162,7 +163,7 @@ class RobotModel:
     def check_q(self, q: np.ndarray) -> np.ndarray:
         """Validate a configuration: shape (n,), finite. Returns it as a float array."""
         q = np.asarray(q, dtype=float)
-        if q.shape != (self.nq,):
+        if q.shape != self._shape:
             raise ValueError(f"q must have shape ({self.nq},) for joints {self.joint_names}, got {q.shape}")
         if not math.isfinite(sum(q.tolist())) and not np.isfinite(q).all():  # (the sum first: it is faster)
             raise ValueError(f"q must be finite, got {q}")
@@ -176,12 +177,12 @@ class RobotModel:
         """
         q = np.asarray(q, dtype=float)
         key = q.tobytes()
-        if key == self._q_bytes and q.shape == self._q.shape:  # (equal bytes: equal values)
+        if key == self._q_bytes and q.shape == self._shape:  # (equal bytes: equal values)
             return q
         q = self.check_q(q)
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
-        self._q[:] = q
+        self._q = np.frombuffer(key)  # (read-only: it shares the key's memory)
         self._q_bytes = key
         return q
 

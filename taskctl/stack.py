@@ -148,14 +148,20 @@ class Stack:
                 limits' bounds are NaN or cross (no velocity satisfies them all: e.g. a velocity limit scaled
                 below the rate that a position limit demands to bring a joint back in).
         """
-        lower, upper = _open_box(state.model.nq)
-        lower, upper = lower.copy(), upper.copy()
-        for limit in self.limits:
-            limit.narrow(state, lower, upper)
+        lower, upper = self.box(state)
         if not _ordered(lower, upper):  # (False for a NaN bound)
             bad = np.flatnonzero(~(lower <= upper)).tolist()
             limits = ", ".join(limit.name for limit in self.limits)
             raise TaskError(f"the hard limits ({limits}) are NaN or cross at joint indices {bad}")
+        return lower, upper
+
+    def box(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`bounds` unchecked, for a solver that checks the box itself: NaN or crossed where the limits'
+        bounds are (the same errors on wrong shapes) [rad/s]."""
+        lower, upper = _open_box(state.model.nq)
+        lower, upper = lower.copy(), upper.copy()
+        for limit in self.limits:
+            limit.narrow(state, lower, upper)
         return lower, upper
 
     def reset(self) -> None:
