@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from taskctl.model import RobotModel
 from taskctl.task import Objective, Rows, State
@@ -81,6 +82,13 @@ class Posture(Objective):
 
     def _rate(self, q: np.ndarray, out: np.ndarray | None) -> np.ndarray:
         """``gain·(q_pref − q)`` [rad/s], into ``out`` when given."""
-        rate = np.subtract(self.q_pref, q, out=out)
-        rate *= self.gain
+        rate = np.empty(q.shape) if out is None else out
+        _rate_into(self.q_pref, q, self.gain, rate)
         return rate
+
+
+@njit(cache=True)
+def _rate_into(target: np.ndarray, q: np.ndarray, gain: float, out: np.ndarray) -> None:
+    """``out = gain·(target − q)`` (compiled: one call at every tick)."""
+    for i in range(out.shape[0]):
+        out[i] = (target[i] - q[i]) * gain
