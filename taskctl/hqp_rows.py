@@ -137,6 +137,8 @@ class _InequalitySlot(_Slot):
     def put(self, task: object, weight: float, rows: Rows) -> bool:
         if rows.lower is rows.upper or not self.accepts(task, weight, rows):
             return False
+        if self.m_in == 0:  # (no row: nothing to copy, e.g. a collision task with no pair near)
+            return True
         self.C.put(rows.A)
         self._lower[:] = rows.lower
         self._upper[:] = rows.upper

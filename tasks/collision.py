@@ -23,6 +23,11 @@ from taskctl.model import RobotModel, support_columns
 from taskctl.task import Constraint, Rows, State
 from tasks._arrays import frozen
 
+_NO_PAIR = frozen(np.empty(0, dtype=np.int64))
+"""No pair index (read-only)."""
+_NONE_FOUND = frozen(np.empty((0, 10)))
+"""No pair's coal results (read-only; see :meth:`SelfCollisionAvoidance._query`)."""
+
 
 @dataclass(eq=False)
 class SelfCollisionAvoidance(Constraint):
@@ -194,10 +199,10 @@ class SelfCollisionAvoidance(Constraint):
         except ValueError as exc:
             raise ValueError(f"{self.name}: {exc}") from None
         seen = self._seen
-        if seen is not None:
+        if seen is not None and candidates.size:
             candidates = seen.unsettled(candidates, q, below)
         if candidates.size == 0:
-            return candidates, np.empty((0, 10))
+            return _NO_PAIR, _NONE_FOUND
         geometry, data = self._geometry, self._data
         pin.updateGeometryPlacements(model.model, model.data, geometry, data)
         pairs, distances, normals, on_a, on_b = [], [], [], [], []
@@ -274,7 +279,7 @@ class _BroadPhase:
         count = _broad_phase(placements, self._slot, self.boxes, self.pairs, below, self._world, found)
         if count < 0:
             raise ValueError("non-finite geometry placements or sizes")
-        return found[:count].copy()
+        return found[:count].copy() if count else _NO_PAIR
 
 
 class _SeenDistances:
