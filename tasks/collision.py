@@ -64,8 +64,8 @@ class SelfCollisionAvoidance(Constraint):
     A broad phase skips pairs whose bounding spheres (of each shape's local AABB) are ``d_i`` or more apart;
     the others go to coal's exact distance (negative: penetration depth), unless the joints have moved too
     little since coal last measured the pair for it to be within ``d_i`` now (revolute joints: see
-    ``_SeenDistances``; the rows are the same either way). A non-finite distance or witness
-    point is a ``ValueError`` from :meth:`rows`, i.e. a failed solve.
+    ``_SeenDistances``, in the broad phase's compiled pass; the rows are the same either way). A non-finite
+    distance or witness point is a ``ValueError`` from :meth:`rows`, i.e. a failed solve.
 
     Args:
         model: the robot; its ``collision_model`` supplies the geometry (and, with ``pairs=None``, the pairs:
@@ -100,7 +100,6 @@ class SelfCollisionAvoidance(Constraint):
     _geometry: pin.GeometryModel = field(init=False, repr=False)
     _data: pin.GeometryData = field(init=False, repr=False)
     _broad: _BroadPhase = field(init=False, repr=False)
-    _seen: _SeenDistances | None = field(init=False, repr=False)
     _no_rows: Rows = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -133,9 +132,7 @@ class SelfCollisionAvoidance(Constraint):
             for request in self._data.distanceRequests:
                 request.enable_cached_gjk_guess = False  # rows: a pure function of the state
         laid_out = np.array([(p.first, p.second) for p in self._geometry.collisionPairs])
-        broad = self._broad = _BroadPhase(self.model.model, self._geometry, laid_out)
-        revolute = broad.chain is not None
-        self._seen = _SeenDistances.of(self.model.model, self._geometry, broad) if revolute else None
+        self._broad = _BroadPhase(self.model.model, self._geometry, laid_out)
         empty, n = frozen(np.empty(0)), self.model.nq
         self._no_rows = Rows(frozen(np.empty((0, n))), empty, frozen(np.empty(0)), empty, empty)
         """The rows when no pair is near (read-only)."""
@@ -198,11 +195,9 @@ class SelfCollisionAvoidance(Constraint):
             candidates = self._broad.candidates(q, model.data, below)
         except ValueError as exc:
             raise ValueError(f"{self.name}: {exc}") from None
-        seen = self._seen
-        if seen is not None and candidates.size:
-            candidates = seen.unsettled(candidates, q, below)
         if candidates.size == 0:
             return _NO_PAIR, _NONE_FOUND
+        seen = self._broad.seen
         geometry, data = self._geometry, self._data
         pin.updateGeometryPlacements(model.model, model.data, geometry, data)
         pairs, distances, normals, on_a, on_b = [], [], [], [], []
@@ -264,19 +259,23 @@ class _BroadPhase:
         self._found = np.empty(pairs.shape[0], dtype=np.int64)
         self.chain = _RevoluteChain.of(model, self._joints)
         """The joints' kinematics for the compiled forward kinematics, or None (a joint it does not model)."""
+        self.seen = None if self.chain is None else _SeenDistances.of(model, geometry, self)
+        """For a revolute chain, each pair's last distance from coal (its user records them), or None."""
 
     def candidates(self, q: np.ndarray, data: pin.Data, below: float) -> np.ndarray:
-        """Indices of the pairs whose bound is below ``below`` [m] at ``q`` [rad] (joint placements by the
-        compiled forward kinematics of a revolute chain, else from ``data``, updated at ``q``)."""
-        placements, chain = self._placements, self.chain
+        """Indices of the pairs whose bound is below ``below`` [m] at ``q`` [rad] and, for a revolute chain,
+        that :attr:`seen` does not prove still that far (joint placements, bounds and that proof in one
+        compiled pass; for other joints the placements come from ``data``, updated at ``q``)."""
+        placements, chain, seen, found = self._placements, self.chain, self.seen, self._found
+        boxes = (placements, self._slot, self.boxes, self.pairs, below, self._world, found)
         if chain is not None:
-            _revolute_placements(q, *chain, placements)
+            record = (seen.q, seen.distance, seen.reach, below + seen.MARGIN)
+            count = _chain_candidates(q, *chain, *boxes, *record)
         else:  # (about a microsecond a joint: Pinocchio's placements one by one)
             oMi = data.oMi
             for i, joint in self._slots:
                 placements[i] = oMi[joint].homogeneous[:3]
-        found = self._found
-        count = _broad_phase(placements, self._slot, self.boxes, self.pairs, below, self._world, found)
+            count = _broad_phase(*boxes)
         if count < 0:
             raise ValueError("non-finite geometry placements or sizes")
         return found[:count].copy() if count else _NO_PAIR
@@ -316,15 +315,41 @@ class _SeenDistances:
         pairs = broad.pairs
         return cls(rho[pairs[:, 0]] + rho[pairs[:, 1]])
 
-    def unsettled(self, candidates: np.ndarray, q: np.ndarray, below: float) -> np.ndarray:
-        """The ``candidates`` (pair indices) that may be closer than ``below`` [m] at ``q`` (in order)."""
-        count = _unsettled(candidates, q, self.q, self.distance, self.reach, below + self.MARGIN)
-        return candidates[:count]
-
     def record(self, pair: int, q: np.ndarray, distance: float) -> None:
         """Remember a pair's distance [m] measured at ``q`` [rad]."""
         self.q[pair] = q
         self.distance[pair] = distance
+
+
+@njit(cache=True)
+def _chain_candidates(
+    q: np.ndarray,
+    parents: np.ndarray,
+    local: np.ndarray,
+    axis: np.ndarray,
+    index: np.ndarray,
+    slots: np.ndarray,
+    world: np.ndarray,
+    placements: np.ndarray,
+    slot: np.ndarray,
+    boxes: np.ndarray,
+    pairs: np.ndarray,
+    below: float,
+    boxes_world: np.ndarray,
+    found: np.ndarray,
+    seen_q: np.ndarray,
+    seen: np.ndarray,
+    reach: np.ndarray,
+    settled: float,
+) -> int:
+    """:func:`_revolute_placements`, then :func:`_broad_phase`, then :func:`_unsettled` of its pairs with
+    ``settled`` (``below`` plus the margin) in one call (compiled: it runs at every tick); returns the count
+    of pairs left at the front of ``found`` (-1: see :func:`_broad_phase`)."""
+    _revolute_placements(q, parents, local, axis, index, slots, world, placements)
+    count = _broad_phase(placements, slot, boxes, pairs, below, boxes_world, found)
+    if count <= 0:
+        return count
+    return _unsettled(found[:count], q, seen_q, seen, reach, settled)
 
 
 @njit(cache=True)

@@ -464,8 +464,8 @@ def test_skipping_pairs_that_stayed_far_changes_no_row(seed: int, step: float, m
     model = BOTH
     rng = np.random.default_rng(seed)
     remembering, measuring = SelfCollisionAvoidance(model), SelfCollisionAvoidance(model)
-    measuring._seen = None
-    seen = remembering._seen
+    measuring._broad.seen.MARGIN = np.inf  # (no pair is ever proved far: every candidate is measured)
+    seen = remembering._broad.seen
     q = random_q(model, seed)
     _, before = measuring.distances(state(model, q))  # (every pair, nearest first)
     order_before = measuring.nearest(state(model, q), np.inf)[0]
@@ -510,8 +510,9 @@ def test_a_pair_that_cannot_have_come_near_is_not_measured_again(monkeypatch: py
 def test_a_pair_within_coal_s_margin_of_the_distance_is_measured_again() -> None:
     """A pair last measured less than ``MARGIN`` beyond the asked distance is measured again even when the
     joints have not moved (coal's error could hide that it is nearer); one farther is not."""
-    seen = SelfCollisionAvoidance(LEFT)._seen
-    q = LEFT.neutral()
-    seen.record(3, q, 0.05 + 0.5 * seen.MARGIN)
-    seen.record(4, q, 0.05 + 2.0 * seen.MARGIN)
-    np.testing.assert_array_equal(seen.unsettled(np.array([3, 4]), q, 0.05), [3])
+    broad = SelfCollisionAvoidance(LEFT)._broad
+    seen, q, below = broad.seen, LEFT.neutral(), 10.0  # (every pair is within 10 m: all are candidates)
+    seen.record(3, q, below + 0.5 * seen.MARGIN)
+    seen.record(4, q, below + 2.0 * seen.MARGIN)
+    found = broad.candidates(LEFT.update(q), LEFT.data, below)
+    assert 3 in found and 4 not in found and found.size == len(broad.pairs) - 1
