@@ -44,27 +44,32 @@ def pose_error_into(
 
 
 @njit(cache=True)
+def _row_dot(A: np.ndarray, i: int, B: np.ndarray, j: int) -> float:
+    """Row i of A dotted with row j of B (3 columns): entry (i, j) of ``A·Bᵀ``."""
+    return A[i, 0] * B[j, 0] + A[i, 1] * B[j, 1] + A[i, 2] * B[j, 2]
+
+
+@njit(cache=True)
 def _rotation_error(R_ref: np.ndarray, R_cur: np.ndarray, out: np.ndarray) -> None:
     """The log map of ``R = R_ref · R_curᵀ`` into ``out`` (3,) [rad]: its unit quaternion by Shepperd's
     method (from the largest of the trace and the diagonal, so no square root of a small number), then the
     angle ``2·atan2(‖v‖, w)`` with ``w ≥ 0``: exact at 0 and near π alike (no arccos of the trace)."""
-    R = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            R[i, j] = R_ref[i, 0] * R_cur[j, 0] + R_ref[i, 1] * R_cur[j, 1] + R_ref[i, 2] * R_cur[j, 2]
-    trace = R[0, 0] + R[1, 1] + R[2, 2]
-    if trace >= R[0, 0] and trace >= R[1, 1] and trace >= R[2, 2]:
+    r00, r01, r02 = _row_dot(R_ref, 0, R_cur, 0), _row_dot(R_ref, 0, R_cur, 1), _row_dot(R_ref, 0, R_cur, 2)
+    r10, r11, r12 = _row_dot(R_ref, 1, R_cur, 0), _row_dot(R_ref, 1, R_cur, 1), _row_dot(R_ref, 1, R_cur, 2)
+    r20, r21, r22 = _row_dot(R_ref, 2, R_cur, 0), _row_dot(R_ref, 2, R_cur, 1), _row_dot(R_ref, 2, R_cur, 2)
+    trace = r00 + r11 + r22
+    if trace >= r00 and trace >= r11 and trace >= r22:
         s = 2.0 * np.sqrt(max(1.0 + trace, 0.0))
-        w, x, y, z = 0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s
-    elif R[0, 0] >= R[1, 1] and R[0, 0] >= R[2, 2]:
-        s = 2.0 * np.sqrt(max(1.0 + R[0, 0] - R[1, 1] - R[2, 2], 0.0))
-        w, x, y, z = (R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s
-    elif R[1, 1] >= R[2, 2]:
-        s = 2.0 * np.sqrt(max(1.0 + R[1, 1] - R[0, 0] - R[2, 2], 0.0))
-        w, x, y, z = (R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s
+        w, x, y, z = 0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s
+    elif r00 >= r11 and r00 >= r22:
+        s = 2.0 * np.sqrt(max(1.0 + r00 - r11 - r22, 0.0))
+        w, x, y, z = (r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s
+    elif r11 >= r22:
+        s = 2.0 * np.sqrt(max(1.0 + r11 - r00 - r22, 0.0))
+        w, x, y, z = (r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s
     else:
-        s = 2.0 * np.sqrt(max(1.0 + R[2, 2] - R[0, 0] - R[1, 1], 0.0))
-        w, x, y, z = (R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s
+        s = 2.0 * np.sqrt(max(1.0 + r22 - r00 - r11, 0.0))
+        w, x, y, z = (r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s
     if w < 0.0:
         w, x, y, z = -w, -x, -y, -z
     norm = np.sqrt(x * x + y * y + z * z)

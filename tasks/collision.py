@@ -417,6 +417,19 @@ class _RevoluteChain(NamedTuple):
 
 
 @njit(cache=True)
+def _row_column(P: np.ndarray, r: int, L: np.ndarray, col: int) -> float:
+    """Entry (r, col) of ``P[:, :3]·L`` (3 rows each)."""
+    return P[r, 0] * L[0, col] + P[r, 1] * L[1, col] + P[r, 2] * L[2, col]
+
+
+@njit(cache=True)
+def _rodrigues(k: np.ndarray, r: int, col: int, c: float) -> float:
+    """Entry (r, col) of ``c·I + (1 − c)·k kᵀ`` (the rotation about the unit axis k by angle θ, c = cos θ,
+    before its ``s·[k]ₓ`` part)."""
+    return (1.0 - c) * k[r] * k[col] + (c if r == col else 0.0)
+
+
+@njit(cache=True)
 def _revolute_placements(
     q: np.ndarray,
     parents: np.ndarray,
@@ -432,28 +445,21 @@ def _revolute_placements(
     as in Pinocchio; ``world``: scratch for every joint; compiled: it runs at every tick)."""
     world[0] = 0.0
     world[0, 0, 0] = world[0, 1, 1] = world[0, 2, 2] = 1.0
-    rotation, PL = np.empty((3, 3)), np.empty(4)  # (PL: a row of P·L)
     for j in range(1, parents.shape[0]):
         P, L, k = world[parents[j]], local[j], axis[j]
         c, s = np.cos(q[index[j]]), np.sin(q[index[j]])
-        for r in range(3):  # Rodrigues: c·I + s·[k]ₓ + (1 − c)·k kᵀ
-            for col in range(3):
-                rotation[r, col] = (1.0 - c) * k[r] * k[col] + (c if r == col else 0.0)
-        rotation[0, 1] -= s * k[2]
-        rotation[0, 2] += s * k[1]
-        rotation[1, 0] += s * k[2]
-        rotation[1, 2] -= s * k[0]
-        rotation[2, 0] -= s * k[1]
-        rotation[2, 1] += s * k[0]
-        for r in range(3):
-            for col in range(4):
-                PL[col] = P[r, 0] * L[0, col] + P[r, 1] * L[1, col] + P[r, 2] * L[2, col]
-            PL[3] += P[r, 3]
-            for col in range(3):
-                world[j, r, col] = (
-                    PL[0] * rotation[0, col] + PL[1] * rotation[1, col] + PL[2] * rotation[2, col]
-                )
-            world[j, r, 3] = PL[3]
+        # Rodrigues: c·I + s·[k]ₓ + (1 − c)·k kᵀ
+        r00, r11, r22 = _rodrigues(k, 0, 0, c), _rodrigues(k, 1, 1, c), _rodrigues(k, 2, 2, c)
+        r01, r02 = _rodrigues(k, 0, 1, c) - s * k[2], _rodrigues(k, 0, 2, c) + s * k[1]
+        r10, r12 = _rodrigues(k, 1, 0, c) + s * k[2], _rodrigues(k, 1, 2, c) - s * k[0]
+        r20, r21 = _rodrigues(k, 2, 0, c) - s * k[1], _rodrigues(k, 2, 1, c) + s * k[0]
+        for r in range(3):  # row r of P·L, then of P·L·rotation
+            pl0, pl1 = _row_column(P, r, L, 0), _row_column(P, r, L, 1)
+            pl2, pl3 = _row_column(P, r, L, 2), _row_column(P, r, L, 3)
+            world[j, r, 0] = pl0 * r00 + pl1 * r10 + pl2 * r20
+            world[j, r, 1] = pl0 * r01 + pl1 * r11 + pl2 * r21
+            world[j, r, 2] = pl0 * r02 + pl1 * r12 + pl2 * r22
+            world[j, r, 3] = pl3 + P[r, 3]
     for i in range(slots.shape[0]):
         placements[i + 1] = world[slots[i]]
 
