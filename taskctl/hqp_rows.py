@@ -14,7 +14,6 @@ rows with ``lower == upper`` are equality rows). A fast path receives views that
 
 from __future__ import annotations
 
-import operator
 from collections.abc import Sequence
 from functools import lru_cache
 
@@ -80,19 +79,15 @@ class _Slot:
         self.m_eq, self.m_in = m_eq, m - m_eq
         self.E: _Block | None = None
         self.C: _Block | None = None
-        self._out: Rows | None = None
         self._fast = type(task).write_rows is not Task.write_rows  # (the default has no fast path)
+        self.fast_rows: Rows | None = None
+        """What the task's fast path (:meth:`Task.write_rows`) writes, as views on the buffers; None when the
+        task has none, or the slot's kind takes none (then ``put`` its rows)."""
 
-    def write(self, state: State) -> bool:
-        """This tick's rows written by the slot's task through its fast path (:meth:`Task.write_rows`); False
-        when it has none for these rows (then use ``put``)."""
-        if not self._fast:
-            return False
-        if self._out is None:
-            self._out = self._rows_view()
-            if self._out is None:
-                return False
-        return self.task.write_rows(state, self._out)
+    def _renew_fast_rows(self) -> None:
+        """Make :attr:`fast_rows` anew (its blocks may have become, or stopped being, the identity)."""
+        if self._fast:
+            self.fast_rows = self._rows_view()
 
     def _rows_view(self) -> Rows | None:
         """The slot's rows as views on the buffers (None: no fast path for this kind of slot)."""
@@ -113,13 +108,14 @@ class _EqualitySlot(_Slot):
     def __init__(self, task: object, weight: float, rows: Rows, E: np.ndarray, b: np.ndarray) -> None:
         super().__init__(task, weight, rows, rows.m)
         self.E, self._b = _Block(E), b
+        self._renew_fast_rows()
 
     def put(self, task: object, weight: float, rows: Rows) -> bool:
         if not (_all_equal(rows) and self.accepts(task, weight, rows)):
             return False
         self.E.put(rows.A)
         self._b[:] = rows.lower
-        self._out = None  # (the block may have become, or stopped being, the identity)
+        self._renew_fast_rows()
         return True
 
     def _rows_view(self) -> Rows:
@@ -133,6 +129,7 @@ class _InequalitySlot(_Slot):
         super().__init__(task, weight, rows, 0)
         C, self._lower, self._upper = views
         self.C = _Block(C)
+        self._renew_fast_rows()
 
     def put(self, task: object, weight: float, rows: Rows) -> bool:
         if rows.lower is rows.upper or not self.accepts(task, weight, rows):
@@ -142,7 +139,7 @@ class _InequalitySlot(_Slot):
         self.C.put(rows.A)
         self._lower[:] = rows.lower
         self._upper[:] = rows.upper
-        self._out = None  # (the block may have become, or stopped being, the identity)
+        self._renew_fast_rows()
         return True
 
     def _rows_view(self) -> Rows:
@@ -262,22 +259,23 @@ class RowLayout:
         if not self.laid_out_for(levels):
             return False
         for slot in self._flat:
+            task, out = slot.task, slot.fast_rows
             try:
-                if slot.write(state):
+                if out is not None and task.write_rows(state, out):
                     called.append(None)
                     continue
-                rows = slot.task.rows(state)
+                rows = task.rows(state)
             except Exception as exc:
-                raise TaskError(f"{slot.task.name}: {type(exc).__name__}: {exc}") from exc
+                raise TaskError(f"{task.name}: {type(exc).__name__}: {exc}") from exc
             called.append(rows)
-            if not slot.put(slot.task, slot.weight, rows):
+            if not slot.put(task, slot.weight, rows):
                 return False
         return True
 
     def laid_out_for(self, levels: Sequence[Level]) -> bool:
         """True when ``levels`` are the very levels (the same objects) this layout was derived for."""
-        laid_out = self._levels
-        return len(levels) == len(laid_out) and all(map(operator.is_, levels, laid_out))
+        laid_out = self._levels  # (a list; a Level compares by identity)
+        return levels == laid_out if type(levels) is list else list(levels) == laid_out
 
     def valid(self) -> bool:
         """True when every matrix entry and equality value is finite and every inequality row has

@@ -15,10 +15,11 @@ from taskctl.task import Limit, State, Task, TaskError
 TaskEntry = Task | tuple[Task, float]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Level:
     """One priority level: weighted tasks summed together, with Tikhonov damping on qdot. Frozen: a level is
-    changed by putting a new one in its place in ``Stack.levels``, which solvers notice.
+    changed by putting a new one in its place in ``Stack.levels``, which solvers notice (levels compare by
+    identity).
 
     Attributes:
         tasks: ``(task, weight)`` pairs; weights are positive and multiply the task's squared residual.
