@@ -128,6 +128,7 @@ class FrameTarget(PoseTask):
         if isinstance(pose, Reference):
             pose, twist, accel = pose.pose, pose.twist, pose.accel
         self.target = _checked_pose(pose)
+        self._view_target()
         self.twist = _six_vector(twist, "twist")
         self.accel = _six_vector(accel, "accel")
 
@@ -161,10 +162,16 @@ class FrameTarget(PoseTask):
         target = self.target
         if target is None:
             raise RuntimeError(f"{self.name}: no target set (call set_target or set_target_from_model)")
-        if self._target_views[0] is not target:  # (views on the SE3 kept beside them, see frame_placement)
-            self._target_views = (target, target.rotation, target.translation)
+        if self._target_views[0] is not target:  # (a target assigned, not set: see set_target)
+            self._view_target()
         _, R_ref, p_ref = self._target_views
         return R_ref, p_ref, *model.frame_placement(self.frame)
+
+    def _view_target(self) -> None:
+        """Views on the target's rotation and translation, kept beside it (made when a target is set, so
+        that a solve reads them without conversion; see ``RobotModel.frame_placement``)."""
+        target = self.target
+        self._target_views = (target, target.rotation, target.translation)
 
     def _masked_rows(self, J: np.ndarray, desired: np.ndarray, error: np.ndarray) -> Rows:
         """Equality rows ``J·qdot = desired`` restricted to the mask, with error and feed-forward metadata."""
