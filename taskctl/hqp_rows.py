@@ -102,6 +102,16 @@ class _Slot:
         )
 
 
+class _EmptySlot(_Slot):
+    """A task without rows (e.g. a collision task with no pair near): nothing to copy."""
+
+    def __init__(self, task: object, weight: float, rows: Rows) -> None:
+        super().__init__(task, weight, rows, 0)
+
+    def put(self, task: object, weight: float, rows: Rows) -> bool:
+        return self.accepts(task, weight, rows)
+
+
 class _EqualitySlot(_Slot):
     """A task whose rows are all equality rows (``lower == upper``)."""
 
@@ -134,8 +144,6 @@ class _InequalitySlot(_Slot):
     def put(self, task: object, weight: float, rows: Rows) -> bool:
         if rows.lower is rows.upper or not self.accepts(task, weight, rows):
             return False
-        if self.m_in == 0:  # (no row: nothing to copy, e.g. a collision task with no pair near)
-            return True
         self.C.put(rows.A)
         self._lower[:] = rows.lower
         self._upper[:] = rows.upper
@@ -234,6 +242,8 @@ class RowLayout:
         self.c_weight[c : c + m_in] = weight
         eq_views = (self.E[e : e + m_eq], self.b[e : e + m_eq])
         in_views = (self.C[c : c + m_in], self.lower[c : c + m_in], self.upper[c : c + m_in])
+        if rows.m == 0:
+            return _EmptySlot(task, weight, rows)
         if m_eq == rows.m:
             return _EqualitySlot(task, weight, rows, *eq_views)
         if m_eq == 0:
