@@ -108,12 +108,22 @@ class HQP(Solver):
         self._layout: RowLayout | None = None
         self._work: _CascadeBuffers | None = None  # (of the layout)
         self._known: deque[tuple[RowLayout, _CascadeBuffers]] = deque(maxlen=_KNOWN_LAYOUTS)
-        self.levels_solved = 0
+        self._counts = np.zeros(3, dtype=np.int64)  # (see kernels.SOLVED_LEVELS)
+
+    @property
+    def levels_solved(self) -> int:
         """Levels solved since construction (every level of every solve that reached the cascade)."""
-        self.qp_levels = 0
+        return int(self._counts[kernels.SOLVED_LEVELS])
+
+    @property
+    def qp_levels(self) -> int:
         """Of those, the levels that went through their QP (their closed form was not optimal)."""
-        self.backend_levels = 0
+        return int(self._counts[kernels.QP_LEVELS])
+
+    @property
+    def backend_levels(self) -> int:
         """Of those, the levels whose QP went to a backend (the compiled active-set method declined)."""
+        return int(self._counts[kernels.BACKEND_LEVELS])
 
     def reset(self) -> None:
         """Drop every level's backend workspace (warm start)."""
@@ -139,34 +149,43 @@ class HQP(Solver):
                 k, clamp = self._run(0, box_lo, box_hi, qdot)
         except Exception as exc:  # (a task's or limit's code is the user's: whatever it raises)
             return Solution.failed(n, self.name, failure_reason(exc), _elapsed_us(start))
+        notes: list[str] = []
+        unsolved = None
+        if k >= 0:
+            k, clamp, unsolved = self._by_backends(k, box_lo, box_hi, qdot, notes)
+        if k == kernels.BAD_BOX:
+            return Solution.failed(n, self.name, self._bad_box(state), _elapsed_us(start))
+        if not clamp <= _BOX_SLACK:
+            message = "no finite solution within the hard limits"
+            return Solution.failed(n, self.name, message, _elapsed_us(start))
+        work = self._work
+        reports = LazyLevelReports(_Reported(work.report.tolist()), work.times.tolist(), unsolved)
+        return Solution(qdot, Status.OK, self.name, reports, _elapsed_us(start), "; ".join(notes))
+
+    def _by_backends(
+        self, k: int, box_lo: np.ndarray, box_hi: np.ndarray, qdot: np.ndarray, notes: list[str]
+    ) -> tuple[int, float, int | None]:
+        """Go on from level k, which the compiled active-set method declined: each such level by its
+        backends (:meth:`_qp_level`), the others by the cascade. Returns the cascade's last ``(k, clamp)``
+        and the level whose every backend failed (the cascade stopped there: qdot holds the optimum of the
+        levels above), or None; what was noted goes to ``notes``."""
         layout, work = self._layout, self._work
-        times = work.times
-        count, unsolved = len(layout.levels), None
-        backend_levels = self.backend_levels
-        notes = []
+        count = len(layout.levels)
         while k >= 0:
-            self.backend_levels += 1
+            self._counts[kernels.BACKEND_LEVELS] += 1
             used = self._qp_level(layout, work, k, k < count - 1)
             if used is None:
                 tried = ", ".join(b.name for b in self._backends[k])
                 notes.append(f"level {k}: backend(s) {tried} failed; the optimum of the levels above kept")
-                unsolved, clamp = k, kernels.finish(work.floats, work.ints, box_lo, box_hi, qdot)
+                clamp = kernels.finish(work.floats, work.ints, box_lo, box_hi, qdot)
                 rows = (layout.buffer, layout.weights, layout.table)
                 kernels.level_report(*rows, qdot, self.tolerance, work.ints, work.report)
-                times[k + 1 :] = 0.0
-                break
+                work.times[k + 1 :] = 0.0
+                return k, clamp, k
             if used:
                 notes.append(used)
             k, clamp = self._run(k + 1, box_lo, box_hi, qdot)
-        if k == kernels.BAD_BOX:
-            return Solution.failed(n, self.name, self._bad_box(state), _elapsed_us(start))
-        self.levels_solved += count
-        self.qp_levels += self.backend_levels - backend_levels + int(work.ints[kernels.ACTIVE_SET_LEVELS])
-        if not clamp <= _BOX_SLACK:
-            message = "no finite solution within the hard limits"
-            return Solution.failed(n, self.name, message, _elapsed_us(start))
-        reports = LazyLevelReports(_Reported(work.report.tolist()), times.tolist(), unsolved)
-        return Solution(qdot, Status.OK, self.name, reports, _elapsed_us(start), "; ".join(notes))
+        return k, clamp, None
 
     def _bad_box(self, state: State) -> str:
         """Why the hard limits' box is invalid (the cascade found a NaN or crossed bound)."""
@@ -206,7 +225,7 @@ class HQP(Solver):
         return kernels.run(
             layout.buffer, layout.weights, layout.table, work.settings, first, box_lo, box_hi,
             self.closed_form, self.active_set, self.tolerance, self.rank_tolerance, work.floats,
-            work.ints, work.qps, work.qp_floats, work.qp_ints, work.times, qdot, work.report,
+            work.ints, work.qps, work.qp_floats, work.qp_ints, work.times, qdot, work.report, self._counts,
         )  # fmt: skip
 
     def _update(self, state: State, n: int, called: list[Rows | None]) -> bool:

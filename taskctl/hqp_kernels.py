@@ -30,8 +30,11 @@ NEEDS_QP = 1
 # the identity).
 N_JOINTS, N_EQUALITY, N_INEQUALITY, LEVEL_EQUALITY, LEVEL_INEQUALITY, FREE, FIXED, IDENTITY = range(8)
 CLOCK = 8  # two slots: the clock's timespec (seconds, nanoseconds)
-ACTIVE_SET_LEVELS = 10  # the levels of this cascade whose QP the compiled active-set method solved
-INT_SIZE = 11
+INT_SIZE = 10
+
+# A solver's counters (``counts``, kept across solves): levels solved, of which through their QP, of which by
+# a QP backend (the last counted by the caller, which calls the backends).
+SOLVED_LEVELS, QP_LEVELS, BACKEND_LEVELS = range(3)
 
 # Settings of a level, one row each: damping λ², singular damping λ_s², singular threshold ε.
 DAMPING, SINGULAR_DAMPING, SINGULAR_THRESHOLD = range(3)
@@ -139,6 +142,7 @@ def run(
     times: np.ndarray,
     qdot: np.ndarray,
     report: np.ndarray,
+    counts: np.ndarray,
 ) -> tuple:
     """Run the cascade from level ``first`` (from the box when 0): each level by its closed-form step, and
     fixed; a level whose step is not optimal by its QP (in ``qps[k]``, see :func:`qp_problem`) solved by the
@@ -150,7 +154,8 @@ def run(
     ``(BAD_ROWS, 0.0)`` for rows that are not :func:`finite_and_ordered` (both checked when ``first`` is 0).
     ``times[k]`` gets each level's time [µs] (NaN without a clock); ``qp_ws`` and
     ``qp_wi`` are the active-set method's scratch (``hqp_active_set.workspace_size`` of the most QP
-    variables, and as many floats more for its solution)."""
+    variables, and as many floats more for its solution); ``counts`` gets the levels solved and those that
+    needed their QP (see :data:`SOLVED_LEVELS`)."""
     v = views(ws, wi)  # (once: the views of the workspace cost about as much as a level's closed form)
     if first == 0:
         if not _begin(v, wi, box_lo, box_hi):
@@ -159,7 +164,7 @@ def run(
         numbers, bounds = n_eq * (n + 1) + n_in * n, rows.shape[0] - 2 * n_in
         if not finite_and_ordered(rows[:numbers], rows[bounds : bounds + n_in], rows[bounds + n_in :]):
             return BAD_ROWS, 0.0
-        wi[ACTIVE_SET_LEVELS] = 0
+        counts[SOLVED_LEVELS] += table.shape[0]
     count = table.shape[0]
     for k in range(first, count):
         start = _now_us(wi)
@@ -170,11 +175,11 @@ def run(
             rows, weights, table, k, level[DAMPING], singular, closed_form, fix, tol, rank_tol, v, wi
         )
         if status == NEEDS_QP:
+            counts[QP_LEVELS] += 1
             if not (active_set and _active_set_level(rows, weights, table, k, fix, tol, rank_tol, v, wi,
                                                      qps[k], qp_ws, qp_wi)):  # fmt: skip
                 times[k] = _now_us(wi) - start
                 return k, 0.0
-            wi[ACTIVE_SET_LEVELS] += 1
         times[k] = _now_us(wi) - start
     clamp = _clamp(v[0], box_lo, box_hi, qdot)
     level_report(rows, weights, table, qdot, tol, wi, report)
