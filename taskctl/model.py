@@ -19,6 +19,7 @@ import pinocchio as pin
 from taskctl.loaders import LimitOverride, LoadedArm, load_mjcf, load_urdf
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_FLOAT = np.dtype(float)
 
 
 class RobotModel:
@@ -73,7 +74,6 @@ class RobotModel:
         for frame in self.end_effectors:
             self.frame_id(frame)
         self._shape = (n,)
-        self._q = np.full(n, np.nan)
         self._q_bytes: bytes | None = None  # the bytes of the last validated q (the update cache's key)
         self._columns: dict[str, np.ndarray] = {}
         self._views_on_data()
@@ -143,8 +143,8 @@ class RobotModel:
 
     @property
     def q(self) -> np.ndarray:
-        """The configuration of the last ``update`` (a copy) [rad]."""
-        return self._q.copy()
+        """The configuration of the last ``update`` (a copy; NaN before the first) [rad]."""
+        return np.full(self.nq, np.nan) if self._q_bytes is None else np.frombuffer(self._q_bytes).copy()
 
     def neutral(self) -> np.ndarray:
         """The zero configuration clipped into the limits [rad]."""
@@ -162,7 +162,10 @@ class RobotModel:
 
     def check_q(self, q: np.ndarray) -> np.ndarray:
         """Validate a configuration: shape (n,), finite. Returns it as a float array."""
-        q = np.asarray(q, dtype=float)
+        return self._checked(np.asarray(q, dtype=float))
+
+    def _checked(self, q: np.ndarray) -> np.ndarray:
+        """``q`` (a float array) when it has shape (n,) and is finite, else ``ValueError``."""
         if q.shape != self._shape:
             raise ValueError(f"q must have shape ({self.nq},) for joints {self.joint_names}, got {q.shape}")
         if not math.isfinite(sum(q.tolist())) and not np.isfinite(q).all():  # (the sum first: it is faster)
@@ -175,14 +178,13 @@ class RobotModel:
         Returns:
             q as a validated float array (see :meth:`check_q`).
         """
-        q = np.asarray(q, dtype=float)
+        if type(q) is not np.ndarray or q.dtype is not _FLOAT:
+            q = np.asarray(q, dtype=float)
         key = q.tobytes()
         if key == self._q_bytes and q.shape == self._shape:  # (equal bytes: equal values)
             return q
-        q = self.check_q(q)
-        pin.computeJointJacobians(self.model, self.data, q)
+        pin.computeJointJacobians(self.model, self.data, self._checked(q))
         pin.updateFramePlacements(self.model, self.data)
-        self._q = np.frombuffer(key)  # (read-only: it shares the key's memory)
         self._q_bytes = key
         return q
 
@@ -247,7 +249,7 @@ class RobotModel:
         if self._q_bytes is None:
             raise RuntimeError("call update(q) before asking for the centre of mass")
         if self._com_q_bytes != self._q_bytes:
-            pin.jacobianCenterOfMass(self.model, self._data_com, self._q, False)
+            pin.jacobianCenterOfMass(self.model, self._data_com, np.frombuffer(self._q_bytes), False)
             self._com_q_bytes = self._q_bytes
 
     def frame_jacobian_dot_qdot(self, name: str, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
