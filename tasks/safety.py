@@ -102,8 +102,9 @@ def _approach_rate(value: float, v_max: float) -> float:
 
 class _Interval:
     """A model's joint interval narrowed by ``margin``, stacked ``[q_min + margin; q_max − margin]`` (2×n)
-    [rad], with the limit arrays it was derived from (``source``: q_min, q_max, v_max); derived once per
-    model and margin (the model's limit arrays are read-only).
+    [rad], with the limit arrays it was derived from (``source``: q_min, q_max, v_max) and a writable copy
+    of v_max (``v_max``: a compiled call types a read-only array the slow way); derived once per model and
+    margin (the model's limit arrays are read-only).
 
     Raises:
         ValueError: when the margin leaves no interval for some joint.
@@ -111,6 +112,7 @@ class _Interval:
 
     def __init__(self, model: RobotModel, margin: float) -> None:
         self.source = (model.q_min, model.q_max, model.v_max)
+        self.v_max = model.v_max.copy()
         self.margin = margin
         self.bounds = np.stack([model.q_min + margin, model.q_max - margin])
         if np.any(self.bounds[0] >= self.bounds[1]):
@@ -127,18 +129,18 @@ class _Interval:
 
     def approach(self, q: np.ndarray, fraction: float, dt: float) -> np.ndarray:
         """:func:`approach_bounds` of this interval at ``q``: rows ``[lower; upper]`` (2×n) [rad/s]."""
-        return _approach(q, self.bounds, fraction / dt, self.source[2])
+        return _approach(q, self.bounds, fraction / dt, self.v_max)
 
     def narrow(self, q: np.ndarray, fraction: float, dt: float, lower: np.ndarray, upper: np.ndarray) -> None:
         """``lower``, ``upper`` (n,) intersected in place with :meth:`approach`'s bounds [rad/s]."""
-        _narrow_to_approach(q, self.bounds, fraction / dt, self.source[2], lower, upper)
+        _narrow_to_approach(q, self.bounds, fraction / dt, self.v_max, lower, upper)
 
     def band_into(
         self, q: np.ndarray, fraction: float, dt: float, lower: np.ndarray, upper: np.ndarray
     ) -> None:
         """The approach bounds cut at 0 on their pushing side (the :class:`JointLimitTask`'s rows) into
         ``lower``, ``upper`` (n,) [rad/s]."""
-        _band_bounds(q, self.bounds, fraction / dt, self.source[2], lower, upper)
+        _band_bounds(q, self.bounds, fraction / dt, self.v_max, lower, upper)
 
 
 def _check_fraction(fraction: float) -> float:
@@ -192,6 +194,7 @@ class JointVelocityLimits(Limit):
 
     scale: float = 1.0
     _source: tuple[np.ndarray, float] | None = field(default=None, init=False, repr=False)
+    _box: tuple[np.ndarray, np.ndarray] | None = field(default=None, init=False, repr=False)
     _bounds: tuple[np.ndarray, np.ndarray] | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -200,10 +203,7 @@ class JointVelocityLimits(Limit):
 
     def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """``(−scale·v_max, scale·v_max)`` [rad/s], read-only (kept while the model and scale stay)."""
-        v_max, scale = state.model.v_max, self.scale
-        if self._source is None or self._source[0] is not v_max or self._source[1] != scale:
-            upper = scale * v_max
-            self._source, self._bounds = (v_max, scale), (frozen(-upper), frozen(upper))
+        self._keep(state)
         return self._bounds
 
     def narrow(self, state: State, lower: np.ndarray, upper: np.ndarray) -> None:
@@ -212,7 +212,18 @@ class JointVelocityLimits(Limit):
         if type(self).bounds is not JointVelocityLimits.bounds:
             super().narrow(state, lower, upper)
             return
-        _intersect(*self.bounds(state), lower, upper)
+        self._keep(state)
+        _intersect(*self._box, lower, upper)
+
+    def _keep(self, state: State) -> None:
+        """The bounds of the state's model, kept while the model and scale stay: writable (``_box``, for the
+        compiled pass: it types a read-only array the slow way) and as read-only views (``_bounds``)."""
+        v_max, scale = state.model.v_max, self.scale
+        if self._source is None or self._source[0] is not v_max or self._source[1] != scale:
+            upper = scale * v_max
+            self._box = (-upper, upper)
+            self._bounds = (frozen(self._box[0].view()), frozen(upper.view()))
+            self._source = (v_max, scale)
 
 
 @dataclass(eq=False)
