@@ -178,7 +178,7 @@ class HQP(Solver):
                 tried = ", ".join(b.name for b in self._backends[k])
                 notes.append(f"level {k}: backend(s) {tried} failed; the optimum of the levels above kept")
                 clamp = kernels.finish(work.floats, work.ints, box_lo, box_hi, qdot)
-                rows = (layout.buffer, layout.weights, layout.table)
+                rows = (layout.buffer, layout.weights, work.table)
                 kernels.level_report(*rows, qdot, self.tolerance, work.ints, work.report)
                 work.times[k + 1 :] = 0.0
                 return k, clamp, k
@@ -211,7 +211,7 @@ class HQP(Solver):
                     backend.reset()  # (a fallback's workspace holds another tick's problem)
                 if work.qp_level(layout, k, backend, room):
                     if fix:
-                        args = (layout.buffer, layout.weights, layout.table, k, self.rank_tolerance)
+                        args = (layout.buffer, layout.weights, work.table, k, self.rank_tolerance)
                         kernels.fix_level(*args, work.floats, work.ints)
                     work.times[k] += (time.perf_counter() - start) * 1e6
                     if room != self.tolerance:
@@ -223,9 +223,9 @@ class HQP(Solver):
         """:func:`~taskctl.hqp_kernels.run` from level ``first`` on the current layout."""
         layout, work = self._layout, self._work
         return kernels.run(
-            layout.buffer, layout.weights, layout.table, work.settings, first, box_lo, box_hi,
-            self.closed_form, self.active_set, self.tolerance, self.rank_tolerance, work.floats,
-            work.ints, work.qps, work.qp_floats, work.qp_ints, work.times, qdot, work.report, self._counts,
+            layout.buffer, layout.weights, work.levels, first, box_lo, box_hi, self.closed_form,
+            self.active_set, self.tolerance, self.rank_tolerance, work.floats, work.ints, work.qps, qdot,
+            self._counts,
         )  # fmt: skip
 
     def _update(self, state: State, n: int, called: list[Rows | None]) -> bool:
@@ -281,22 +281,27 @@ class _CascadeBuffers:
         table = layout.table
         most_eq = int((table[:, 1] - table[:, 0]).max(initial=0))
         most_in = int((table[:, 3] - table[:, 2]).max(initial=0))
-        self.ints = np.zeros(kernels.INT_SIZE, dtype=np.int64)
+        floats, ints = hqp_active_set.workspace_size(layout.n + most_in)
+        self.ints = np.zeros(kernels.INT_SIZE + table.size + ints, dtype=np.int64)
         self.ints[: kernels.FREE] = layout.n, layout.n_eq, layout.n_in, most_eq, most_in
-        self.floats = np.zeros(kernels.workspace_size(layout.n, layout.n_in, most_eq))
-        self.settings = np.array(
-            [[max(lvl.damping, _MIN_DAMPING), lvl.singular_damping, lvl.singular_threshold] for lvl in levels]
-        ).reshape(len(levels), kernels.SETTINGS)
-        self.times = np.zeros(len(levels))
-        """Each level's time of the last solve [µs]."""
-        self.report = np.zeros((len(levels), 3))
+        self.ints[kernels.TABLE], self.ints[kernels.QP_INTS] = kernels.INT_SIZE, kernels.INT_SIZE + table.size
+        self.table = self.ints[kernels.INT_SIZE : kernels.INT_SIZE + table.size].reshape(table.shape)
+        """The layout's level table (the cascade's copy, in the int array)."""
+        self.table[:] = table
+        cascade = kernels.workspace_size(layout.n, layout.n_in, most_eq)
+        self.floats = np.zeros(cascade + floats + layout.n + most_in)
+        self.ints[kernels.QP_FLOATS] = cascade
+        self.levels = np.zeros((len(levels), kernels.LEVEL_SIZE))
+        """Each level's settings, time and report (see :data:`~taskctl.hqp_kernels.LEVEL_SIZE`)."""
+        for row, lvl in zip(self.levels, levels, strict=True):
+            row[: kernels.TIME] = max(lvl.damping, _MIN_DAMPING), lvl.singular_damping, lvl.singular_threshold
+        self.times = self.levels[:, kernels.TIME]
+        """Each level's time of the last solve [µs] (a view)."""
+        self.report = self.levels[:, kernels.REPORT :]
         """Each level's residual, slack and active rows at the last solve's qdot (see
-        :func:`~taskctl.hqp_kernels.level_report`)."""
+        :func:`~taskctl.hqp_kernels.level_report`; a view)."""
         self.qps = np.zeros((len(table), kernels.qp_size(layout.n, layout.n_in, most_in)))
         """One QP buffer per level (a backend may keep what it was given until its next call)."""
-        floats, ints = hqp_active_set.workspace_size(layout.n + most_in)
-        self.qp_floats = np.zeros(floats + layout.n + most_in)
-        self.qp_ints = np.zeros(ints, dtype=np.int64)
         self._problems: list[tuple[tuple[int, int], tuple[np.ndarray, ...]] | None] = [None] * len(table)
 
     def qp_level(self, layout: RowLayout, k: int, backend: Backend, tol: float) -> bool:
@@ -305,7 +310,7 @@ class _CascadeBuffers:
         failed."""
         qp = self.qps[k]
         nv, nc = kernels.qp_problem(
-            layout.buffer, layout.weights, layout.table, k, tol, self.floats, self.ints, qp
+            layout.buffer, layout.weights, self.table, k, tol, self.floats, self.ints, qp
         )
         y, ok = backend.solve(*self._problem(k, nv, nc))
         if not ok or y.shape != (nv,) or not np.isfinite(y).all():

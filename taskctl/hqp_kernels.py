@@ -30,15 +30,19 @@ NEEDS_QP = 1
 # the identity).
 N_JOINTS, N_EQUALITY, N_INEQUALITY, LEVEL_EQUALITY, LEVEL_INEQUALITY, FREE, FIXED, IDENTITY = range(8)
 CLOCK = 8  # two slots: the clock's timespec (seconds, nanoseconds)
-INT_SIZE = 10
+# Where :func:`run` finds the rest of its state (offsets: of the level table in the int array, of the
+# active-set method's scratch in the float array and in the int array).
+TABLE, QP_FLOATS, QP_INTS = 10, 11, 12
+INT_SIZE = 13
 
 # A solver's counters (``counts``, kept across solves): levels solved, of which through their QP, of which by
 # a QP backend (the last counted by the caller, which calls the backends).
 SOLVED_LEVELS, QP_LEVELS, BACKEND_LEVELS = range(3)
 
-# Settings of a level, one row each: damping λ², singular damping λ_s², singular threshold ε.
-DAMPING, SINGULAR_DAMPING, SINGULAR_THRESHOLD = range(3)
-SETTINGS = 3
+# The levels' array, one row each: the settings (damping λ², singular damping λ_s², singular threshold ε),
+# the level's time [µs] and its report (three columns from REPORT, see :func:`level_report`).
+DAMPING, SINGULAR_DAMPING, SINGULAR_THRESHOLD, TIME, REPORT = range(5)
+LEVEL_SIZE = REPORT + 3
 
 DONE = -1
 """What :func:`run` returns when every level was solved and ``qdot`` written."""
@@ -125,8 +129,7 @@ else:
 def run(
     rows: np.ndarray,
     weights: np.ndarray,
-    table: np.ndarray,
-    settings: np.ndarray,
+    levels: np.ndarray,
     first: int,
     box_lo: np.ndarray,
     box_hi: np.ndarray,
@@ -137,11 +140,7 @@ def run(
     ws: np.ndarray,
     wi: np.ndarray,
     qps: np.ndarray,
-    qp_ws: np.ndarray,
-    qp_wi: np.ndarray,
-    times: np.ndarray,
     qdot: np.ndarray,
-    report: np.ndarray,
     counts: np.ndarray,
 ) -> tuple:
     """Run the cascade from level ``first`` (from the box when 0): each level by its closed-form step, and
@@ -149,14 +148,18 @@ def run(
     compiled active-set method (:mod:`taskctl.hqp_active_set`) if ``active_set``, until one that method
     declines. Returns ``(k, 0.0)`` for that level k (its normal equations left in the workspace, see
     :func:`solve_level`); once every level is solved, ``(DONE, clamp)`` with ``qdot`` = x clamped into the
-    box and the largest clamp [rad/s] (inf when x is not finite), and ``report`` = every level's
-    :func:`level_report` at ``qdot``; ``(BAD_BOX, 0.0)`` for a box with a NaN bound or crossed bounds,
+    box and the largest clamp [rad/s] (inf when x is not finite), and every level's :func:`level_report` at
+    ``qdot`` in ``levels``; ``(BAD_BOX, 0.0)`` for a box with a NaN bound or crossed bounds,
     ``(BAD_ROWS, 0.0)`` for rows that are not :func:`finite_and_ordered` (both checked when ``first`` is 0).
-    ``times[k]`` gets each level's time [µs] (NaN without a clock); ``qp_ws`` and
-    ``qp_wi`` are the active-set method's scratch (``hqp_active_set.workspace_size`` of the most QP
-    variables, and as many floats more for its solution); ``counts`` gets the levels solved and those that
+    ``levels`` holds each level's settings and gets its time [µs] (NaN without a clock) and report (see
+    :data:`LEVEL_SIZE`); ``wi`` also holds the level table and, like ``ws``, the active-set method's scratch
+    (``hqp_active_set.workspace_size`` of the most QP variables, and as many floats more for its solution),
+    at the offsets of :data:`TABLE`, :data:`QP_FLOATS`, :data:`QP_INTS` (one array each instead of five
+    arguments: a call's cost grows with its arguments); ``counts`` gets the levels solved and those that
     needed their QP (see :data:`SOLVED_LEVELS`)."""
     v = views(ws, wi)  # (once: the views of the workspace cost about as much as a level's closed form)
+    count = levels.shape[0]
+    table = wi[wi[TABLE] : wi[TABLE] + 4 * count].reshape(count, 4)
     if first == 0:
         if not _begin(v, wi, box_lo, box_hi):
             return BAD_BOX, 0.0
@@ -164,11 +167,11 @@ def run(
         numbers, bounds = n_eq * (n + 1) + n_in * n, rows.shape[0] - 2 * n_in
         if not finite_and_ordered(rows[:numbers], rows[bounds : bounds + n_in], rows[bounds + n_in :]):
             return BAD_ROWS, 0.0
-        counts[SOLVED_LEVELS] += table.shape[0]
-    count = table.shape[0]
+        counts[SOLVED_LEVELS] += count
+    qp_ws, qp_wi = ws[wi[QP_FLOATS] :], wi[wi[QP_INTS] :]
     for k in range(first, count):
         start = _now_us(wi)
-        level = settings[k]
+        level = levels[k]
         singular = (level[SINGULAR_DAMPING], level[SINGULAR_THRESHOLD])
         fix = k < count - 1
         status = solve_level(
@@ -178,11 +181,11 @@ def run(
             counts[QP_LEVELS] += 1
             if not (active_set and _active_set_level(rows, weights, table, k, fix, tol, rank_tol, v, wi,
                                                      qps[k], qp_ws, qp_wi)):  # fmt: skip
-                times[k] = _now_us(wi) - start
+                level[TIME] = _now_us(wi) - start
                 return k, 0.0
-        times[k] = _now_us(wi) - start
+        level[TIME] = _now_us(wi) - start
     clamp = _clamp(v[0], box_lo, box_hi, qdot)
-    level_report(rows, weights, table, qdot, tol, wi, report)
+    level_report(rows, weights, table, qdot, tol, wi, levels[:, REPORT:])
     return DONE, clamp
 
 
