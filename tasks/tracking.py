@@ -159,13 +159,16 @@ class FrameTarget(PoseTask):
 
     def _poses(self, model: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(R_ref, p_ref, R, p)``: the target's and the frame's rotation (3×3) and translation (3,) [m]."""
+        return *self._target_placement(), *model.frame_placement(self.frame)
+
+    def _target_placement(self) -> tuple[np.ndarray, np.ndarray]:
+        """The target's rotation (3×3) and translation (3,) [m] (views); ``RuntimeError`` without a target."""
         target = self.target
         if target is None:
             raise RuntimeError(f"{self.name}: no target set (call set_target or set_target_from_model)")
         if self._target_views[0] is not target:  # (a target assigned, not set: see set_target)
             self._view_target()
-        _, R_ref, p_ref = self._target_views
-        return R_ref, p_ref, *model.frame_placement(self.frame)
+        return self._target_views[1], self._target_views[2]
 
     def _view_target(self) -> None:
         """Views on the target's rotation and translation, kept beside it (made when a target is set, so
@@ -196,6 +199,15 @@ class FramePose(FrameTarget):
     def __post_init__(self) -> None:
         super().__post_init__()
         self._gain = _gain_vector(self.gain, "gain")
+        self._fast: tuple = (None,)
+        """``(out, model, J, columns, R, p)`` of the last full-pose fast path: its rows, the model and the
+        model's views it reads (the support columns copied: a compiled call types a read-only array the slow
+        way)."""
+
+    def __getstate__(self) -> dict:
+        state = super().__getstate__()
+        state["_fast"] = (None,)  # (views on the model's data: made again for a copy's own model)
+        return state
 
     def rows(self, state: State) -> Rows:
         """Equality rows: desired frame twist [m/s; rad/s]."""
@@ -206,18 +218,23 @@ class FramePose(FrameTarget):
     def write_rows(self, state: State, out: Rows) -> bool:
         """Fast path (see :meth:`Task.write_rows`): the masked Jacobian and desired twist into ``out``."""
         model = state.model
-        if out.A.shape[1] != model.nq or not out.A.flags.writeable:
-            return False  # (another model; or a 6-joint Jacobian that was the identity)
-        rows = self._rows
-        if rows is None:
-            J, columns = model.joint_jacobians, model.frame_columns(self.frame)
-            poses = self._poses(model)
-            _clik_rows(
-                J, columns, *poses, self.twist, self.accel, 0.5 * state.dt, self._gain, out.A, out.lower
-            )
-        else:
-            np.take(model.frame_jacobian(self.frame), rows, axis=0, out=out.A)
-            np.take(self._desired(self.pose_error(model), state.dt), rows, out=out.lower)
+        if self._rows is not None:
+            if not _fits(out, model):
+                return False
+            np.take(model.frame_jacobian(self.frame), self._rows, axis=0, out=out.A)
+            np.take(self._desired(self.pose_error(model), state.dt), self._rows, out=out.lower)
+            return True
+        fast = self._fast
+        if fast[0] is not out or fast[1] is not model:  # (checked once per rows and model)
+            if not _fits(out, model):
+                return False
+            J, columns = model.joint_jacobians, model.frame_columns(self.frame).copy()
+            fast = self._fast = (out, model, J, columns, *model.frame_placement(self.frame))
+        _, _, J, columns, R, p = fast
+        _clik_rows(
+            J, columns, *self._target_placement(), R, p, self.twist, self.accel, 0.5 * state.dt, self._gain,
+            out.A, out.lower,
+        )  # fmt: skip
         return True
 
     def _desired(self, error: np.ndarray, dt: float) -> np.ndarray:
@@ -267,6 +284,12 @@ def _clik_rows(
     point_jacobian_into(J_world, columns, p_cur, A)
     pose_error_into(R_ref, p_ref, R_cur, p_cur, desired)
     _clik(twist, accel, half_dt, gain, desired, desired)
+
+
+def _fits(out: Rows, model: RobotModel) -> bool:
+    """True when ``out``'s Jacobian block takes the model's joints and is writable (not the identity a
+    6-joint Jacobian may have been laid out as)."""
+    return out.A.shape[1] == model.nq and out.A.flags.writeable
 
 
 @njit(cache=True)

@@ -190,3 +190,20 @@ def test_a_copied_task_reads_its_own_target() -> None:
     twin.target.translation[1] += 0.01  # (in place: the copy's own target)
     np.testing.assert_allclose(twin.error(state().model), before + [0, 0.01, 0, 0, 0, 0], atol=1e-12)
     np.testing.assert_allclose(task.error(state().model), before, atol=1e-12)
+
+
+def test_fast_path_follows_another_model_with_the_same_buffers() -> None:
+    task = FramePose(FRAME)
+    task.set_target(offset_target(np.array([0.02, -0.01, 0.0]), np.array([0.0, 0.05, 0.0])))
+    out = buffers_of(task.rows(state()))
+    assert task.write_rows(state(), out)  # (the first model's views are kept)
+    other = copy.deepcopy(ARM)
+    q = Q + 0.1
+    other.update(q)
+    assert task.write_rows(State(other, q, np.zeros(7), 0.01), out)
+    expected = task.rows(State(other, q, np.zeros(7), 0.01))
+    np.testing.assert_array_equal(out.A, expected.A)
+    np.testing.assert_array_equal(out.lower, expected.lower)
+    twin = copy.deepcopy(task)  # (a copy keeps no views on the model's data)
+    assert twin.write_rows(state(), out)
+    np.testing.assert_array_equal(out.A, task.rows(state()).A)
