@@ -70,21 +70,16 @@ class Posture(Objective):
         n = state.model.nq
         self.check(state.model)
         eye = identity(n)
-        desired = self._rate(state.q, None)
+        desired = np.empty(n)
+        _rate_into(self.q_pref, state.q, self.gain, desired)
         return Rows(eye, desired, desired, ones(n), desired, self.q_pref - state.q, eye, zeros(n))
 
     def write_rows(self, state: State, out: Rows) -> bool:
         """Fast path (see :meth:`Task.write_rows`): the rate into ``out.lower`` (A stays I)."""
         if self.q_pref.shape != out.lower.shape or out.lower.shape != (state.model.nq,):
             return False  # (rows raises the error)
-        self._rate(state.q, out.lower)
+        _rate_into(self.q_pref, state.q, self.gain, out.lower)
         return True
-
-    def _rate(self, q: np.ndarray, out: np.ndarray | None) -> np.ndarray:
-        """``gain·(q_pref − q)`` [rad/s], into ``out`` when given."""
-        rate = np.empty(q.shape) if out is None else out
-        _rate_into(self.q_pref, q, self.gain, rate)
-        return rate
 
 
 @njit(cache=True)

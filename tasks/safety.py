@@ -131,17 +131,6 @@ class _Interval:
         """:func:`approach_bounds` of this interval at ``q``: rows ``[lower; upper]`` (2×n) [rad/s]."""
         return _approach(q, self.bounds, fraction / dt, self.v_max)
 
-    def narrow(self, q: np.ndarray, fraction: float, dt: float, lower: np.ndarray, upper: np.ndarray) -> None:
-        """``lower``, ``upper`` (n,) intersected in place with :meth:`approach`'s bounds [rad/s]."""
-        _narrow_to_approach(q, self.bounds, fraction / dt, self.v_max, lower, upper)
-
-    def band_into(
-        self, q: np.ndarray, fraction: float, dt: float, lower: np.ndarray, upper: np.ndarray
-    ) -> None:
-        """The approach bounds cut at 0 on their pushing side (the :class:`JointLimitTask`'s rows) into
-        ``lower``, ``upper`` (n,) [rad/s]."""
-        _band_bounds(q, self.bounds, fraction / dt, self.v_max, lower, upper)
-
 
 def _check_fraction(fraction: float) -> float:
     if not 0.0 < fraction <= 1.0:
@@ -176,7 +165,8 @@ class JointPositionLimits(Limit):
         if type(self).bounds is not JointPositionLimits.bounds:
             super().narrow(state, lower, upper)
             return
-        self._limits(state).narrow(state.q, self.fraction, state.dt, lower, upper)
+        interval = self._limits(state)
+        _narrow_to_approach(state.q, interval.bounds, self.fraction / state.dt, interval.v_max, lower, upper)
 
     def _limits(self, state: State) -> _Interval:
         """The position limits of the state's model (kept while the model stays)."""
@@ -278,7 +268,8 @@ class JointLimitTask(Constraint):
         """Fast path (see :meth:`Task.write_rows`): the bounds into ``out`` (A stays I)."""
         if out.lower.shape != (state.model.nq,):
             return False
-        self._safe_interval(state).band_into(state.q, self.fraction, state.dt, out.lower, out.upper)
+        interval = self._safe_interval(state)
+        _band_bounds(state.q, interval.bounds, self.fraction / state.dt, interval.v_max, out.lower, out.upper)
         return True
 
     def _approach(self, state: State) -> np.ndarray:
