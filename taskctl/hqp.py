@@ -43,6 +43,7 @@ from taskctl.stack import Level, Stack
 from taskctl.task import Rows, State, Task, TaskError, check_rows, failure_reason, task_rows
 
 _MIN_DAMPING = 1e-12
+_OK = Status.OK  # (an Enum member looked up on its class costs ~0.2 µs a solve)
 _LAST_RESORTS = ("daqp", "proxqp")
 """The backends tried after the fallback (see :class:`HQP`)."""
 _RETRY_ROOMS = (1e-8, 1e-7, 1e-6)
@@ -160,7 +161,7 @@ class HQP(Solver):
             return Solution.failed(n, self.name, message, _elapsed_us(start))
         work = self._work
         reports = LazyLevelReports(_Reported(work.report.tolist()), work.times.tolist(), unsolved)
-        return Solution(qdot, Status.OK, self.name, reports, _elapsed_us(start), "; ".join(notes))
+        return Solution(qdot, _OK, self.name, reports, _elapsed_us(start), "; ".join(notes))
 
     def _by_backends(
         self, k: int, box_lo: np.ndarray, box_hi: np.ndarray, qdot: np.ndarray, notes: list[str]

@@ -22,6 +22,9 @@ class Status(str, Enum):
     FAILED = "failed"
 
 
+_OK = Status.OK  # (for the solve's hot path: an Enum member looked up on its class costs ~0.2 µs)
+
+
 @dataclass
 class LevelReport:
     """Per-level result of one solve.
@@ -128,7 +131,7 @@ class Solution:
     @property
     def ok(self) -> bool:
         """True when the solve succeeded and qdot is finite."""
-        return self.status is Status.OK and math.isfinite(sum(self.qdot.tolist()))  # (a NaN or ±inf: not)
+        return self.status is _OK and math.isfinite(sum(self.qdot.tolist()))  # (a NaN or ±inf: not)
 
     @classmethod
     def failed(cls, n: int, solver: str, message: str, time_us: float = 0.0) -> Solution:
