@@ -110,6 +110,7 @@ class HQP(Solver):
         self._work: _CascadeBuffers | None = None  # (of the layout)
         self._known: deque[tuple[RowLayout, _CascadeBuffers]] = deque(maxlen=_KNOWN_LAYOUTS)
         self._counts = np.zeros(3, dtype=np.int64)  # (see kernels.SOLVED_LEVELS)
+        self._box = (np.empty(0), np.empty(0))  # (the hard limits' box of a solve, kept per joint count)
 
     @property
     def levels_solved(self) -> int:
@@ -140,8 +141,9 @@ class HQP(Solver):
         start = time.perf_counter()
         n = state.model.nq
         qdot, called = np.empty(n), []
+        box_lo, box_hi = self._box if len(self._box[0]) == n else self._new_box(n)
         try:
-            box_lo, box_hi = self.stack.box(state)  # (checked by the cascade)
+            self.stack.box_into(state, box_lo, box_hi)  # (checked by the cascade)
             if not self._update(state, n, called):
                 self._gather(state, n, called)
             k, clamp = self._run(0, box_lo, box_hi, qdot)
@@ -162,6 +164,11 @@ class HQP(Solver):
         work = self._work
         reports = LazyLevelReports(_Reported(work.report.tolist()), work.times.tolist(), unsolved)
         return Solution(qdot, _OK, self.name, reports, _elapsed_us(start), "; ".join(notes))
+
+    def _new_box(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Room for the box of n joints (kept for the next solves)."""
+        self._box = (np.empty(n), np.empty(n))
+        return self._box
 
     def _by_backends(
         self, k: int, box_lo: np.ndarray, box_hi: np.ndarray, qdot: np.ndarray, notes: list[str]

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
-from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -149,21 +148,22 @@ class Stack:
                 limits' bounds are NaN or cross (no velocity satisfies them all: e.g. a velocity limit scaled
                 below the rate that a position limit demands to bring a joint back in).
         """
-        lower, upper = self.box(state)
+        n = state.model.nq
+        lower, upper = np.empty(n), np.empty(n)
+        self.box_into(state, lower, upper)
         if not _ordered(lower, upper):  # (False for a NaN bound)
             bad = np.flatnonzero(~(lower <= upper)).tolist()
             limits = ", ".join(limit.name for limit in self.limits)
             raise TaskError(f"the hard limits ({limits}) are NaN or cross at joint indices {bad}")
         return lower, upper
 
-    def box(self, state: State) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`bounds` unchecked, for a solver that checks the box itself: NaN or crossed where the limits'
-        bounds are (the same errors on wrong shapes) [rad/s]."""
-        lower, upper = _open_box(state.model.nq)
-        lower, upper = lower.copy(), upper.copy()
+    def box_into(self, state: State, lower: np.ndarray, upper: np.ndarray) -> None:
+        """:meth:`bounds` into ``lower``, ``upper`` (n,), unchecked, for a solver that checks the box itself
+        (NaN or crossed where the limits' bounds are; the same errors on wrong shapes) [rad/s]."""
+        lower.fill(-np.inf)
+        upper.fill(np.inf)
         for limit in self.limits:
             limit.narrow(state, lower, upper)
-        return lower, upper
 
     def reset(self) -> None:
         """Reset every task's internal history."""
@@ -173,14 +173,6 @@ class Stack:
     def __repr__(self) -> str:
         levels = "; ".join(", ".join(f"{t.name}×{w:g}" for t, w in lvl.tasks) for lvl in self.levels)
         return f"Stack(limits={[lim.name for lim in self.limits]}, levels=[{levels}])"
-
-
-@lru_cache(maxsize=8)
-def _open_box(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """The box of no limit for n joints, ``(−inf, +inf)`` [rad/s], read-only."""
-    lower, upper = np.full(n, -np.inf), np.full(n, np.inf)
-    lower.flags.writeable = upper.flags.writeable = False
-    return lower, upper
 
 
 @njit(cache=True)
