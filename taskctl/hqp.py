@@ -144,8 +144,9 @@ class HQP(Solver):
         box_lo, box_hi = self._box if len(self._box[0]) == n else self._new_box(n)
         try:
             self.stack.box_into(state, box_lo, box_hi)  # (checked by the cascade)
-            if not self._update(state, n, called):
-                self._gather(state, n, called)
+            layout = self._layout  # the rows, unchecked (the cascade checks them), in the current layout:
+            if layout is None or layout.n != n or not layout.update(self.stack.levels, state, called):
+                self._gather(state, n, called)  # (no layout yet, or rows that do not fit it)
             k, clamp = self._run(0, box_lo, box_hi, qdot)
             if k == kernels.BAD_ROWS:  # (rows that fit the layout, invalid for it: another layout, or wrong)
                 self._gather(state, n, called)
@@ -163,7 +164,8 @@ class HQP(Solver):
             return Solution.failed(n, self.name, message, _elapsed_us(start))
         work = self._work
         reports = LazyLevelReports(_Reported(work.report.tolist()), work.times.tolist(), unsolved)
-        return Solution(qdot, _OK, self.name, reports, _elapsed_us(start), "; ".join(notes))
+        elapsed_us = (time.perf_counter() - start) * 1e6  # (not by _elapsed_us: a call costs ~0.5 µs cold)
+        return Solution(qdot, _OK, self.name, reports, elapsed_us, "; ".join(notes))
 
     def _new_box(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Room for the box of n joints (kept for the next solves)."""
@@ -236,17 +238,11 @@ class HQP(Solver):
             self._counts,
         )  # fmt: skip
 
-    def _update(self, state: State, n: int, called: list[Rows | None]) -> bool:
-        """Every task's rows of this tick in the current layout's buffers, unchecked (the cascade checks
-        them); False when there is no layout or the rows do not fit it (``called``: see
-        :meth:`RowLayout.update`)."""
-        layout = self._layout
-        return layout is not None and layout.n == n and layout.update(self.stack.levels, state, called)
-
     def _gather(self, state: State, n: int, called: list[Rows | None]) -> None:
         """Every task's rows of this tick, valid, in the buffers of a known or a new layout, made current
-        (after :meth:`_update` failed or the cascade found the rows invalid: ``called`` holds what it
-        computed); ``ValueError`` naming the task or level on wrong shapes or invalid rows."""
+        (when the current layout's :meth:`RowLayout.update` failed or the cascade found the rows invalid:
+        ``called`` holds what it computed); ``ValueError`` naming the task or level on wrong shapes or invalid
+        rows."""
         levels = self.stack.levels
         # Another layout also when the rows are invalid for their kinds (e.g. lower == upper in an inequality
         # row written by a fast path): either they fit another layout, or they are invalid.

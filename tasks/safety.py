@@ -156,7 +156,8 @@ class JointPositionLimits(Limit):
 
     def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """Bounds on qdot [rad/s], within ``±v_max``."""
-        bounds = self._limits(state).approach(state.q, self.fraction, state.dt)
+        interval = self._interval = _Interval.of(state.model, 0.0, self._interval)
+        bounds = interval.approach(state.q, self.fraction, state.dt)
         return bounds[0], bounds[1]
 
     def narrow(self, state: State, lower: np.ndarray, upper: np.ndarray) -> None:
@@ -165,13 +166,8 @@ class JointPositionLimits(Limit):
         if type(self).bounds is not JointPositionLimits.bounds:
             super().narrow(state, lower, upper)
             return
-        interval = self._limits(state)
+        interval = self._interval = _Interval.of(state.model, 0.0, self._interval)
         _narrow_to_approach(state.q, interval.bounds, self.fraction / state.dt, interval.v_max, lower, upper)
-
-    def _limits(self, state: State) -> _Interval:
-        """The position limits of the state's model (kept while the model stays)."""
-        self._interval = _Interval.of(state.model, 0.0, self._interval)
-        return self._interval
 
 
 @dataclass(eq=False)
@@ -268,15 +264,11 @@ class JointLimitTask(Constraint):
         """Fast path (see :meth:`Task.write_rows`): the bounds into ``out`` (A stays I)."""
         if out.lower.shape != (state.model.nq,):
             return False
-        interval = self._safe_interval(state)
+        interval = self._interval = _Interval.of(state.model, self.margin, self._interval)
         _band_bounds(state.q, interval.bounds, self.fraction / state.dt, interval.v_max, out.lower, out.upper)
         return True
 
     def _approach(self, state: State) -> np.ndarray:
         """The approach bounds ``[lower; upper]`` (2×n) of the safe interval at ``state.q`` [rad/s]."""
-        return self._safe_interval(state).approach(state.q, self.fraction, state.dt)
-
-    def _safe_interval(self, state: State) -> _Interval:
-        """The safe interval of the state's model (kept while the model and margin stay)."""
-        self._interval = _Interval.of(state.model, self.margin, self._interval)
-        return self._interval
+        interval = self._interval = _Interval.of(state.model, self.margin, self._interval)
+        return interval.approach(state.q, self.fraction, state.dt)
