@@ -164,8 +164,8 @@ def run(
         if not _begin(v, wi, box_lo, box_hi):
             return BAD_BOX, 0.0
         n, n_eq, n_in = wi[N_JOINTS], wi[N_EQUALITY], wi[N_INEQUALITY]
-        numbers, bounds = n_eq * (n + 1) + n_in * n, rows.shape[0] - 2 * n_in
-        if not finite_and_ordered(rows[:numbers], rows[bounds : bounds + n_in], rows[bounds + n_in :]):
+        at = n_eq * (n + 1) + n_in * n  # (E, b and C before it; the inequality bounds from it)
+        if not finite_and_ordered(rows[:at], rows[at : at + n_in], rows[at + n_in :]):
             return BAD_ROWS, 0.0
         counts[SOLVED_LEVELS] += count
     qp_ws, qp_wi = ws[wi[QP_FLOATS] :], wi[wi[QP_INTS] :]

@@ -207,8 +207,9 @@ class JointVelocityLimits(Limit):
         v_max, scale = state.model.v_max, self.scale
         if self._source is None or self._source[0] is not v_max or self._source[1] != scale:
             upper = scale * v_max
-            self._box = (-upper, upper)
-            self._bounds = (frozen(self._box[0].view()), frozen(upper.view()))
+            lower = -upper
+            self._box = (lower, upper)
+            self._bounds = (frozen(lower.view()), frozen(upper.view()))
             self._source = (v_max, scale)
 
 
